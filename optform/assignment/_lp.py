@@ -1,0 +1,198 @@
+"""The paper's assignment LP (eqs 52-55) posed in cvxpy, built once per shape.
+
+Variables are the entries ``Q_ij`` of the allowed (finite-cost) pairs, stored as
+a vector ``x``. The cost is a ``cp.Parameter`` vector, so the problem is DPP
+(``problem.is_dpp()``) and a re-solve with a new cost skips canonicalisation.
+The equality / inequality constraint matrices are assembled directly as
+``scipy.sparse`` matrices (one row per vehicle and per slot), not through
+elementwise cvxpy expressions: a ``Parameter((N, N))`` inside
+``sum(multiply(C, X))`` makes cvxpy compile arrays of size N^4.
+
+The LP is totally unimodular, so its vertices are permutations. Interior-point
+solvers (CLARABEL) return the centre of the optimal face on ties (``Q = 1/3``
+on the 3-way tie of Fig. 14) and near-integer values otherwise. The result is
+turned into a permutation by a matching *inside the support* of ``Q`` (the
+pairs with ``Q_ij`` above a tolerance): by complementary slackness every such
+pair is tight, so any full matching of the support is optimal (SPEC 6) when the problem is square; among those we take the one
+with the largest ``sum Q_ij``. For a rectangular problem that is not enough
+(a slot whose dual is negative must stay covered, and a matching of the
+support can leave it out: seen on an 8 x 9 integer instance, cost 3 against the
+optimum 2), so there we take the cheapest full matching of the support, which
+is optimal because the support contains an optimal vertex.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InfeasibleError, SolverError, UnknownNameError
+
+__all__ = ["AssignmentLP", "lp_assignment", "LP_SOLVERS"]
+
+LP_SOLVERS = ("HIGHS", "CLARABEL")
+_SUPPORT_TOL = 1e-6
+
+
+class AssignmentLP:
+    """The assignment LP for one shape (and one pattern of forbidden pairs).
+
+    Parameters
+    ----------
+    n, m : int
+        Rows (vehicles) and columns (slots), ``n <= m``. Every row is assigned
+        once (eq 54); every column at most once (eq 53; ``== 1`` when square).
+    mask : (n, m) bool array, optional
+        Allowed pairs (finite cost). Default: all.
+    solver : {"HIGHS", "CLARABEL"}
+        cvxpy solver name.
+
+    Attributes
+    ----------
+    timings : dict
+        Seconds of the last call: ``build`` (problem construction, once),
+        ``compile`` (cvxpy canonicalisation or parameter update), ``solver``
+        (inside the solver, from ``solver_stats``), ``round`` and ``total``.
+
+    Examples
+    --------
+    >>> lp = AssignmentLP(3, 3)
+    >>> lp.solve(np.array([[4., 1, 3], [2, 0, 5], [3, 2, 2]]))[1]
+    array([1, 0, 2])
+    """
+
+    def __init__(self, n: int, m: int, mask=None, solver: str = "HIGHS"):
+        import cvxpy as cp
+
+        if solver not in LP_SOLVERS:
+            raise UnknownNameError(
+                f"solver={solver!r} is not known: expected one of "
+                + ", ".join(repr(s) for s in LP_SOLVERS)
+            )
+        t0 = time.perf_counter()
+        self.n, self.m, self.solver = int(n), int(m), solver
+        if mask is None:
+            rows = np.repeat(np.arange(n), m)
+            cols = np.tile(np.arange(m), n)
+        else:
+            rows, cols = np.nonzero(mask)
+        self.rows, self.cols = rows, cols
+        e = rows.size
+        self.nvar = e
+        ar = np.arange(e)
+        a_row = sp.csr_array((np.ones(e), (rows, ar)), shape=(n, e))
+        a_col = sp.csr_array((np.ones(e), (cols, ar)), shape=(m, e))
+        self.x = cp.Variable(e, nonneg=True)
+        self.cost = cp.Parameter(e)
+        cons = [a_row @ self.x == 1]
+        cons.append(a_col @ self.x == 1 if n == m else a_col @ self.x <= 1)
+        self.problem = cp.Problem(cp.Minimize(self.cost @ self.x), cons)
+        if not self.problem.is_dpp():  # pragma: no cover - structural guarantee
+            raise SolverError("the assignment LP is not DPP: re-solves would recompile")
+        self.timings = {"build": time.perf_counter() - t0}
+        self.solves = 0
+
+    def solve(self, cost):
+        """Solve for an ``(n, m)`` cost matrix (finite on the mask); return ``(row_ind, col_ind)``."""
+        t0 = time.perf_counter()
+        c = np.asarray(cost, dtype=float)[self.rows, self.cols]
+        self.cost.value = c
+        kw = {}
+        if self.solver == "HIGHS":
+            kw["warm_start"] = False  # measured: cvxpy's warm start made HiGHS re-solves ~2x slower
+        try:
+            self.problem.solve(solver=self.solver, **kw)
+        except Exception as exc:  # cvxpy.error.SolverError and friends
+            raise SolverError(f"cvxpy solver {self.solver} failed: {exc}") from exc
+        t1 = time.perf_counter()
+        status = self.problem.status
+        if status in ("infeasible", "infeasible_inaccurate"):
+            raise InfeasibleError("cost matrix is infeasible")
+        if status not in ("optimal", "optimal_inaccurate") or self.x.value is None:
+            raise SolverError(f"cvxpy solver {self.solver} returned status {status!r}")
+        q = np.asarray(self.x.value, dtype=float)
+        col4row = _round_on_support(self.n, self.m, self.rows, self.cols, q, c)
+        t2 = time.perf_counter()
+        stats = self.problem.solver_stats
+        inner = stats.solve_time if stats is not None and stats.solve_time is not None else np.nan
+        self.last_q = q
+        self.last_objective = float(self.problem.value)
+        self.timings.update(
+            total=t2 - t0, solver=float(inner), round=t2 - t1,
+            compile=(t1 - t0) - (float(inner) if np.isfinite(inner) else 0.0),
+        )
+        self.solves += 1
+        return np.arange(self.n), col4row
+
+    def q_matrix(self) -> np.ndarray:
+        """The last LP solution as a dense ``(n, m)`` matrix Q (before rounding)."""
+        out = np.zeros((self.n, self.m))
+        out[self.rows, self.cols] = self.last_q
+        return out
+
+
+def _round_on_support(n, m, rows, cols, q, c):
+    """A full matching inside ``support(Q)``: max ``sum Q`` if square, min cost otherwise."""
+    from scipy.sparse.csgraph import min_weight_full_bipartite_matching
+
+    # fast path: a vertex (simplex) rounds row-wise to a permutation
+    big = q > 0.5
+    if np.count_nonzero(big) == n:
+        rb, cb = rows[big], cols[big]
+        if np.unique(rb).size == n and np.unique(cb).size == n:
+            out = np.empty(n, np.int64)
+            out[rb] = cb
+            return out
+    tol = _SUPPORT_TOL
+    while tol > 1e-12:
+        keep = q > tol
+        if n == m:
+            # weights 2 - Q are in (1, 2]: positive (no explicit zeros), smaller = more mass
+            wv = 2.0 - q[keep]
+        else:
+            ck = c[keep]
+            wv = ck - ck.min() + 1.0
+        w = sp.csr_array((wv, (rows[keep], cols[keep])), shape=(n, m))
+        try:
+            r, c = min_weight_full_bipartite_matching(w)
+        except ValueError:
+            tol *= 1e-2  # support too thin at this tolerance: widen it
+            continue
+        out = np.empty(n, np.int64)
+        out[r] = c
+        return out
+    raise SolverError("the LP solution has no full matching in its support")
+
+
+_CACHE: OrderedDict = OrderedDict()
+_CACHE_SIZE = 8
+
+
+def lp_assignment(cost: np.ndarray, solver: str | None = None):
+    """Solve a validated ``(n, m)`` (n <= m) minimisation with the cached LP."""
+    solver = "HIGHS" if solver is None else solver
+    if solver not in LP_SOLVERS:
+        raise UnknownNameError(
+            f"solver={solver!r} is not known: expected one of "
+            + ", ".join(repr(s) for s in LP_SOLVERS)
+        )
+    n, m = cost.shape
+    finite = np.isfinite(cost)
+    if finite.all():
+        key = (n, m, solver, None)
+        mask = None
+    else:
+        mask = finite
+        key = (n, m, solver, np.packbits(finite).tobytes())
+    lp = _CACHE.get(key)
+    if lp is None:
+        lp = AssignmentLP(n, m, mask=mask, solver=solver)
+        _CACHE[key] = lp
+        if len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    else:
+        _CACHE.move_to_end(key)
+    return lp.solve(cost)
