@@ -1,0 +1,291 @@
+"""Communication models: when each vehicle surfaces (SPEC 3; [P] 1.1, Figs 1-2).
+
+A model is a small frozen strategy. Every vehicle surfaces at ``t = 0``
+(synchronised deployment); after that the engine asks the model two things and
+never branches on its name:
+
+``participants(state, triggered, t) -> (k,)``
+    who surfaces when ``triggered`` trigger at ``t`` (default: just them; the
+    Dimarogonas rule adds the neighbours);
+``schedule(state, surfaced, t) -> Schedule``
+    next surfacing times of any vehicles after ``surfaced`` have updated.
+
+Models whose times do not depend on the state also give the whole timetable at
+once (``fixed_schedule``), which the engine runs in its compiled fast path.
+``state`` is the engine's :class:`optform.sim.EngineState` (records of the
+information hub, held velocities, topology, closed-loop matrix, gain).
+
+Information model (hub, SPEC 3): the hub holds each vehicle's last record
+``(t_k, x(t_k), v(t_k))``. A surfacing vehicle uploads its record and downloads
+its neighbours'. With ``extrapolate=True`` (default, [P] eq 24) it uses
+``x_j(t) = x_j(t_k^j) + v_j (t - t_k^j)``, exact while ``j`` holds its velocity;
+with ``extrapolate=False`` it uses the stale ``x_j(t_k^j)`` ([P] Fig 2 reading).
+Simultaneous surfacings: all surfacing vehicles upload first, then all compute.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validation import as_float_array, check_nonnegative, check_positive
+from ..errors import InvalidParameterError, ShapeMismatchError
+from ._surfacing import as_ticks
+
+__all__ = [
+    "Schedule",
+    "CommunicationModel",
+    "Continuous",
+    "SampledModel",
+    "CommonPeriod",
+    "IndividualPeriods",
+    "CLAMP_NONE",
+    "CLAMP_MIN",
+    "CLAMP_MAX",
+]
+
+CLAMP_NONE, CLAMP_MIN, CLAMP_MAX = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Next surfacing times chosen by a model.
+
+    Attributes
+    ----------
+    vehicles : (k,) int array
+    times : (k,) float array
+        Absolute times (``inf`` = never again).
+    clamp : (k,) int8 array
+        0 none, 1 ``tau_min`` acted, 2 ``tau_max`` acted.
+    """
+
+    vehicles: np.ndarray
+    times: np.ndarray
+    clamp: np.ndarray = field(default=None)
+
+    def __post_init__(self):
+        v = np.atleast_1d(np.asarray(self.vehicles, dtype=np.int64))
+        t = np.atleast_1d(np.asarray(self.times, dtype=float))
+        if v.shape != t.shape:
+            raise ShapeMismatchError(f"Schedule: {v.size} vehicles but {t.size} times")
+        c = np.zeros(v.size, np.int8) if self.clamp is None else np.atleast_1d(
+            np.asarray(self.clamp, dtype=np.int8))
+        object.__setattr__(self, "vehicles", v)
+        object.__setattr__(self, "times", t)
+        object.__setattr__(self, "clamp", c)
+
+
+class CommunicationModel(ABC):
+    """Base of all communication models."""
+
+    name = "model"
+    continuous = False
+
+    def validate(self, n: int) -> None:
+        """Check the model against the number of vehicles (raise on mismatch)."""
+
+    def describe(self) -> dict:
+        """JSON-friendly description (for results and scenario files)."""
+        out = {"model": self.name}
+        for k, v in getattr(self, "__dataclass_fields__", {}).items():
+            val = getattr(self, k)
+            out[k] = val.tolist() if isinstance(val, np.ndarray) else val
+        return out
+
+
+@dataclass(frozen=True)
+class Continuous(CommunicationModel):
+    """All-to-all information at every instant: ``e' = -K M e`` solved in closed form
+    (matrix exponential)."""
+
+    name = "continuous"
+    continuous = True
+
+
+@dataclass(frozen=True)
+class SampledModel(CommunicationModel):
+    """Base of models where vehicles surface at discrete times and hold their velocity."""
+
+    extrapolate: bool = field(default=True, kw_only=True)
+
+    def participants(self, state, triggered: np.ndarray, t: float) -> np.ndarray:
+        """Vehicles that surface when ``triggered`` trigger at ``t`` (sorted, unique)."""
+        return triggered
+
+    @abstractmethod
+    def schedule(self, state, surfaced: np.ndarray, t: float) -> Schedule:
+        """Next surfacing times after ``surfaced`` updated at ``t``."""
+
+    def fixed_schedule(self, n: int, horizon: float):
+        """The whole timetable ``(times (E,), vehicles (E,))`` sorted by time then
+        vehicle, including the deployment surfacing of everyone at ``t = 0``, if it
+        does not depend on the state; else ``None``."""
+        return None
+
+
+def _timetable(ticks_period, ticks_offset, unit, n, horizon):
+    """All surfacing times ``offset_i + k period_i <= horizon`` (k >= 0, > 0) plus 0."""
+    hor = int(np.floor(horizon / unit * (1 + 1e-15) + 1e-9))
+    off = np.where(ticks_offset == 0, ticks_period, ticks_offset)  # t = 0 handled below
+    counts = np.where(off <= hor, (hor - off) // ticks_period + 1, 0).astype(np.int64)
+    total = int(counts.sum())
+    veh = np.repeat(np.arange(n, dtype=np.int64), counts)
+    starts = np.repeat(np.cumsum(counts) - counts, counts)
+    k = np.arange(total, dtype=np.int64) - starts
+    ticks = off[veh] + k * ticks_period[veh]
+    ticks = np.r_[np.zeros(n, np.int64), ticks]
+    veh = np.r_[np.arange(n, dtype=np.int64), veh]
+    order = np.lexsort((veh, ticks))
+    return ticks[order].astype(float) * unit, veh[order]
+
+
+@dataclass(frozen=True)
+class IndividualPeriods(SampledModel):
+    """Vehicle ``i`` surfaces at ``offset_i + k period_i`` ([P] Fig 2; SPEC 3).
+
+    Periods and offsets that are commensurate are turned into integer ticks of a
+    common unit, so simultaneous surfacings coincide exactly.
+
+    Parameters
+    ----------
+    periods : (N,) array_like of float > 0
+    offsets : (N,) array_like of float >= 0, optional (default 0)
+    extrapolate : bool
+        See the module docstring.
+    """
+
+    periods: tuple = ()
+    offsets: tuple | None = None
+    name = "individual"
+
+    def __post_init__(self):
+        per = as_float_array("periods", self.periods, ndim=1)
+        for k, p in enumerate(per):
+            check_positive(f"periods[{k}]", p)
+        off = np.zeros_like(per) if self.offsets is None else as_float_array(
+            "offsets", self.offsets, ndim=1)
+        if off.shape != per.shape:
+            raise ShapeMismatchError(
+                f"offsets has length {off.size}: expected one per vehicle ({per.size})")
+        for k, o in enumerate(off):
+            check_nonnegative(f"offsets[{k}]", o)
+        object.__setattr__(self, "periods", tuple(per.tolist()))
+        object.__setattr__(self, "offsets", tuple(off.tolist()))
+
+    def validate(self, n):
+        if len(self.periods) != n:
+            raise ShapeMismatchError(
+                f"periods has length {len(self.periods)}: expected one per vehicle ({n})")
+
+    def _ticks(self):
+        per, off = np.asarray(self.periods), np.asarray(self.offsets)
+        tk = as_ticks(np.r_[per, off])
+        if tk is None:
+            return None
+        ticks, unit = tk
+        return ticks[: per.size], ticks[per.size:], unit
+
+    def schedule(self, state, surfaced, t):
+        per, off = np.asarray(self.periods), np.asarray(self.offsets)
+        tk = self._ticks()
+        if tk is not None:
+            tp, to, unit = tk
+            cur = np.rint(t / unit).astype(np.int64)
+            nxt = np.where(cur < to[surfaced], to[surfaced],
+                           to[surfaced] + ((cur - to[surfaced]) // tp[surfaced] + 1) * tp[surfaced])
+            return Schedule(surfaced, nxt.astype(float) * unit)
+        p, o = per[surfaced], off[surfaced]
+        k = np.floor((t - o) / p + 1e-12) + 1
+        nxt = np.where(t < o, o, o + np.maximum(k, 0) * p)
+        return Schedule(surfaced, nxt)
+
+    def fixed_schedule(self, n, horizon):
+        tk = self._ticks()
+        if tk is None:
+            per, off = np.asarray(self.periods), np.asarray(self.offsets)
+            # incommensurate: float times offset + k period, computed by multiplication
+            first = np.where(off == 0, per, off)
+            counts = np.where(first <= horizon, np.floor((horizon - first) / per) + 1, 0)
+            counts = counts.astype(np.int64)
+            veh = np.repeat(np.arange(n), counts)
+            starts = np.repeat(np.cumsum(counts) - counts, counts)
+            k = np.arange(int(counts.sum())) - starts
+            times = first[veh] + k * per[veh]
+            times = np.r_[np.zeros(n), times]
+            veh = np.r_[np.arange(n), veh]
+            order = np.lexsort((veh, times))
+            return times[order], veh[order]
+        tp, to, unit = tk
+        return _timetable(tp, to, unit, n, horizon)
+
+
+@dataclass(frozen=True)
+class CommonPeriod(SampledModel):
+    """Every vehicle surfaces together every ``period`` ([P] Fig 1, ``tau = 0.3``):
+    a zero-order hold, ``e_{k+1} = (I - tau K M) e_k``."""
+
+    period: float = 1.0
+    name = "periodic"
+
+    def __post_init__(self):
+        object.__setattr__(self, "period", check_positive("period", self.period))
+
+    def schedule(self, state, surfaced, t):
+        k = np.rint(t / self.period)
+        return Schedule(surfaced, np.full(surfaced.size, (k + 1) * self.period))
+
+    def fixed_schedule(self, n, horizon):
+        steps = int(np.floor(horizon / self.period * (1 + 1e-15) + 1e-9))
+        ticks = np.repeat(np.arange(steps + 1, dtype=float), n)
+        veh = np.tile(np.arange(n, dtype=np.int64), steps + 1)
+        return ticks * self.period, veh
+
+
+def check_interval_bounds(tau_min, tau_max):
+    """Validate a clamp ``[tau_min, tau_max]`` (shared by the self-triggered rules)."""
+    tmin = check_nonnegative("tau_min", tau_min)
+    tmax = np.asarray(tau_max, dtype=float)
+    if np.any(np.isnan(tmax)) or np.any(tmax <= 0):
+        raise InvalidParameterError(f"tau_max={tau_max!r} is invalid: expected positive values")
+    if np.any(tmax < tmin):
+        raise InvalidParameterError(
+            f"tau_min={tmin!r} > tau_max={tau_max!r}: expected tau_min <= tau_max")
+    return tmin, tmax
+
+
+#: communication models by scenario name; self-triggered rules register here too
+MODEL_REGISTRY: dict = {"continuous": Continuous, "periodic": CommonPeriod,
+                        "individual": IndividualPeriods}
+
+
+def register_model(name: str, factory) -> None:
+    """Make a model (a class or a factory taking keyword arguments) available to
+    scenario files as ``[communication] model = name``."""
+    MODEL_REGISTRY[name] = factory
+
+
+def model_from_dict(spec: dict, where: str = "communication") -> CommunicationModel:
+    """Build a model from a scenario table ``{model = "...", ...}``."""
+    from ..errors import ScenarioError
+
+    spec = dict(spec)
+    name = spec.pop("model", "continuous")
+    if name not in MODEL_REGISTRY:
+        raise ScenarioError(
+            f"{where}.model={name!r} is not known: expected one of "
+            + ", ".join(repr(k) for k in MODEL_REGISTRY))
+    factory = MODEL_REGISTRY[name]
+    fields = getattr(factory, "__dataclass_fields__", None)
+    if fields is not None:
+        for key in spec:
+            if key not in fields:
+                raise ScenarioError(
+                    f"{where}.{key} is not a parameter of model {name!r}: expected one of "
+                    + ", ".join(sorted(fields)))
+    try:
+        return factory(**{k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()})
+    except TypeError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None

@@ -1,0 +1,28 @@
+"""Formations and kinematic formation laws ([P] 3, 4.2, 4.4; SPEC 2).
+
+Shapes give offsets, paths move the centre, a :class:`Formation` combines them,
+and a law (:class:`Displacement`, :class:`Transformed`, :class:`Weighted`) turns a
+topology and a formation into the closed-loop matrix ``M`` of ``e' = -K M e``.
+"""
+
+from ._formation import Formation
+from ._laws import (
+    LAWS,
+    Displacement,
+    FormationLaw,
+    Transformed,
+    Weighted,
+    formation_direction,
+    law_from_name,
+    transformed_laplacian,
+    weighted_matrix,
+)
+from ._paths import Circle, Ellipse, MovingTarget, Path, Sawtooth, Sine, Stationary, path_from_dict
+from ._shapes import custom, diamond, hexagon, line, polygon
+
+__all__ = [
+    "Formation", "FormationLaw", "Displacement", "Transformed", "Weighted", "LAWS",
+    "law_from_name", "transformed_laplacian", "weighted_matrix", "formation_direction",
+    "Path", "Stationary", "Circle", "Ellipse", "Sawtooth", "Sine", "MovingTarget",
+    "path_from_dict", "line", "polygon", "diamond", "hexagon", "custom",
+]

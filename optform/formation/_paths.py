@@ -1,0 +1,272 @@
+"""Paths of the formation centre and their derivatives (SPEC 2, time-varying formations).
+
+Each path is a frozen object with ``center(t)`` and ``velocity(t)``; both accept a
+scalar or an array of times ``(T,)`` and return ``(d,)`` or ``(T, d)``. A formation
+``x_f(t) = center(t) + offsets`` is tracked with zero error by the displacement
+law with feed-forward ``x_f'(t) = velocity(t)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validation import as_float_array, check_positive, describe
+from ..errors import InvalidParameterError, ShapeMismatchError
+
+__all__ = ["Path", "Stationary", "Circle", "Ellipse", "Sawtooth", "Sine", "MovingTarget",
+           "path_from_dict"]
+
+
+def _times(t):
+    t = np.asarray(t, dtype=float)
+    return t, t.ndim == 0
+
+
+@dataclass(frozen=True)
+class Path:
+    """Base class: override :meth:`center` and :meth:`velocity`."""
+
+    dim = 2
+    piecewise_linear = False
+
+    def turn_times(self, t_end: float) -> np.ndarray:
+        """Times in ``[0, t_end]`` where the velocity jumps (none for smooth paths)."""
+        return np.zeros(0)
+
+    def center(self, t):  # pragma: no cover - overridden
+        raise TypeError(f"{type(self).__name__} does not define center(t)")
+
+    def velocity(self, t):  # pragma: no cover - overridden
+        raise TypeError(f"{type(self).__name__} does not define velocity(t)")
+
+
+@dataclass(frozen=True)
+class Stationary(Path):
+    """A fixed centre ``point`` (default the origin of ``dim`` axes)."""
+
+    point: tuple = (0.0,)
+    piecewise_linear = True
+
+    def __post_init__(self):
+        object.__setattr__(self, "point", tuple(as_float_array("point", self.point, ndim=1)))
+
+    @property
+    def dim(self):
+        return len(self.point)
+
+    def center(self, t):
+        t, scalar = _times(t)
+        p = np.asarray(self.point)
+        return p.copy() if scalar else np.broadcast_to(p, (t.size, p.size)).copy()
+
+    def velocity(self, t):
+        return np.zeros_like(self.center(t))
+
+
+@dataclass(frozen=True)
+class Ellipse(Path):
+    """Ellipse with semi-axes ``a``, ``b`` about ``center0``, angular rate ``omega``
+    (rad/s): ``c(t) = center0 + (a cos(omega t + phase), b sin(omega t + phase))``.
+    An orbit around a target ([P] Fig 8)."""
+
+    a: float = 1.0
+    b: float = 0.5
+    omega: float = 0.2
+    phase: float = 0.0
+    center0: tuple = (0.0, 0.0)
+
+    def __post_init__(self):
+        check_positive("a", self.a)
+        check_positive("b", self.b)
+
+    def center(self, t):
+        t, scalar = _times(t)
+        th = self.omega * t + self.phase
+        out = np.stack([self.center0[0] + self.a * np.cos(th),
+                        self.center0[1] + self.b * np.sin(th)], axis=-1)
+        return out
+
+    def velocity(self, t):
+        t, scalar = _times(t)
+        th = self.omega * t + self.phase
+        return np.stack([-self.a * self.omega * np.sin(th),
+                         self.b * self.omega * np.cos(th)], axis=-1)
+
+
+@dataclass(frozen=True)
+class Circle(Ellipse):
+    """Circle of ``radius`` about ``center0`` at angular rate ``omega``."""
+
+    radius: float = 1.0
+
+    def __post_init__(self):
+        check_positive("radius", self.radius)
+        object.__setattr__(self, "a", float(self.radius))
+        object.__setattr__(self, "b", float(self.radius))
+
+
+@dataclass(frozen=True)
+class Sawtooth(Path):
+    """Zig-zag: constant speed ``speed`` along x, y a triangle wave of ``amplitude``
+    with legs of duration ``leg`` (s); the velocity turns at ``k * leg``
+    ([P] Fig 16). Piecewise linear, so sampled references stay exact."""
+
+    speed: float = 0.5
+    amplitude: float = 2.0
+    leg: float = 10.0
+    start: tuple = (0.0, 0.0)
+    piecewise_linear = True
+
+    def __post_init__(self):
+        check_positive("speed", self.speed)
+        check_positive("amplitude", self.amplitude)
+        check_positive("leg", self.leg)
+
+    def turn_times(self, t_end):
+        return self.leg * np.arange(1, int(np.floor(t_end / self.leg)) + 1)
+
+    def center(self, t):
+        t, scalar = _times(t)
+        phase = np.mod(t, 2 * self.leg) / self.leg  # in [0, 2)
+        tri = np.where(phase < 1, phase, 2 - phase) * self.amplitude
+        return np.stack([self.start[0] + self.speed * t, self.start[1] + tri], axis=-1)
+
+    def velocity(self, t):
+        t, scalar = _times(t)
+        phase = np.mod(t, 2 * self.leg) / self.leg
+        vy = np.where(phase < 1, 1.0, -1.0) * self.amplitude / self.leg
+        return np.stack([np.full_like(t, self.speed), vy], axis=-1)
+
+
+@dataclass(frozen=True)
+class Sine(Path):
+    """``c(t) = (speed t, amplitude sin(2 pi speed t / wavelength))``."""
+
+    speed: float = 0.5
+    amplitude: float = 1.0
+    wavelength: float = 10.0
+
+    def __post_init__(self):
+        check_positive("speed", self.speed)
+        check_positive("wavelength", self.wavelength)
+
+    def center(self, t):
+        t, _ = _times(t)
+        k = 2 * np.pi * self.speed / self.wavelength
+        return np.stack([self.speed * t, self.amplitude * np.sin(k * t)], axis=-1)
+
+    def velocity(self, t):
+        t, _ = _times(t)
+        k = 2 * np.pi * self.speed / self.wavelength
+        return np.stack([np.full_like(t, self.speed), self.amplitude * k * np.cos(k * t)],
+                        axis=-1)
+
+
+@dataclass(frozen=True)
+class MovingTarget(Path):
+    """A target given by a function ``f(t) -> (d,)`` (velocity by central
+    differences unless ``velocity_fn`` is given) or by samples ``(times, points)``
+    (piecewise-linear interpolation, exact piecewise-constant velocity)."""
+
+    function: object = None
+    velocity_fn: object = None
+    times: np.ndarray | None = field(default=None, repr=False)
+    points: np.ndarray | None = field(default=None, repr=False)
+    step: float = 1e-5
+
+    def __post_init__(self):
+        if (self.function is None) == (self.points is None):
+            raise InvalidParameterError(
+                "MovingTarget needs exactly one of function= or (times=, points=)")
+        if self.points is not None:
+            ts = as_float_array("times", self.times, ndim=1)
+            pts = as_float_array("points", self.points, ndim=2)
+            if pts.shape[0] != ts.size or ts.size < 2 or np.any(np.diff(ts) <= 0):
+                raise ShapeMismatchError(
+                    f"times (length {ts.size}) must be increasing with one row of points "
+                    f"per time (points has shape {pts.shape}), at least 2 samples")
+            object.__setattr__(self, "times", ts)
+            object.__setattr__(self, "points", pts)
+        else:
+            if not callable(self.function):
+                raise InvalidParameterError(
+                    f"function={describe(self.function)} is invalid: expected a callable f(t)")
+            probe = np.asarray(self.function(0.0), dtype=float)
+            if probe.ndim != 1 or probe.size not in (1, 2, 3):
+                raise ShapeMismatchError(
+                    f"function(0.0) returned shape {probe.shape}: expected (d,) with d in 1..3")
+
+    @property
+    def dim(self):
+        if self.points is not None:
+            return self.points.shape[1]
+        return np.asarray(self.function(0.0)).size
+
+    @property
+    def piecewise_linear(self):
+        return self.points is not None
+
+    def turn_times(self, t_end):
+        if self.points is None:
+            return np.zeros(0)
+        return self.times[(self.times > 0) & (self.times <= t_end)]
+
+    def _eval(self, fn, t):
+        t, scalar = _times(t)
+        vals = np.array([np.asarray(fn(float(s)), dtype=float) for s in np.atleast_1d(t)])
+        if vals.ndim != 2 or vals.shape[1] != self.dim:
+            raise ShapeMismatchError(
+                f"path function returned shape {vals.shape[1:]}: expected ({self.dim},)")
+        return vals[0] if scalar else vals
+
+    def center(self, t):
+        if self.points is not None:
+            t, scalar = _times(t)
+            out = np.stack([np.interp(t, self.times, self.points[:, k])
+                            for k in range(self.points.shape[1])], axis=-1)
+            return out
+        return self._eval(self.function, t)
+
+    def velocity(self, t):
+        if self.points is not None:
+            t, scalar = _times(t)
+            seg = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0,
+                          self.times.size - 2)
+            slope = np.diff(self.points, axis=0) / np.diff(self.times)[:, None]
+            v = slope[seg]
+            outside = (t < self.times[0]) | (t >= self.times[-1])
+            v = np.where(np.asarray(outside)[..., None], 0.0, v)
+            return v
+        if self.velocity_fn is not None:
+            return self._eval(self.velocity_fn, t)
+        h = self.step
+        t, scalar = _times(t)
+        return (self._eval(self.function, t + h) - self._eval(self.function, t - h)) / (2 * h)
+
+
+_PATHS = {"stationary": Stationary, "circle": Circle, "ellipse": Ellipse,
+          "sawtooth": Sawtooth, "sine": Sine}
+
+
+def path_from_dict(spec: dict, where: str = "formation.path") -> Path:
+    """Build a path from a scenario table ``{kind = "...", ...}``."""
+    from ..errors import ScenarioError
+
+    spec = dict(spec)
+    kind = spec.pop("kind", "stationary")
+    if kind not in _PATHS:
+        raise ScenarioError(
+            f"{where}.kind={kind!r} is not known: expected one of {', '.join(map(repr, _PATHS))}")
+    cls = _PATHS[kind]
+    allowed = set(cls.__dataclass_fields__)
+    for key in spec:
+        if key not in allowed:
+            raise ScenarioError(
+                f"{where}.{key} is not a parameter of path {kind!r}: expected one of "
+                f"{', '.join(sorted(allowed))}")
+    for key, val in list(spec.items()):
+        if isinstance(val, list):
+            spec[key] = tuple(val)
+    return cls(**spec)

@@ -1,0 +1,149 @@
+"""Named topologies: complete, ring, path, star, grid, random geometric, k-nearest, figure3."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from .._validation import check_positive, describe, make_rng
+from ..errors import InvalidParameterError, UnknownNameError
+from ._topology import Topology
+
+__all__ = [
+    "complete", "ring", "path", "star", "grid", "random_geometric", "k_nearest",
+    "figure3", "named", "NAMES",
+]
+
+
+def _check_n(n, minimum: int = 1) -> int:
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < minimum:
+        raise InvalidParameterError(
+            f"n={describe(n)} is invalid: expected an integer >= {minimum}"
+        )
+    return int(n)
+
+
+def complete(n: int) -> Topology:
+    """All-to-all graph ``K_n`` ([P] eq 14 is ``L`` of ``K_3``)."""
+    n = _check_n(n)
+    a = np.ones((n, n)) - np.eye(n)
+    return Topology(sp.csr_array(a), name=f"complete{n}")
+
+
+def ring(n: int) -> Topology:
+    """Cycle ``0-1-...-(n-1)-0`` (n >= 3)."""
+    n = _check_n(n, 3)
+    i = np.arange(n)
+    return Topology.from_edges(n, np.column_stack([i, (i + 1) % n]), name=f"ring{n}")
+
+
+def path(n: int) -> Topology:
+    """Path ``0-1-...-(n-1)``."""
+    n = _check_n(n)
+    i = np.arange(n - 1)
+    return Topology.from_edges(n, np.column_stack([i, i + 1]), name=f"path{n}")
+
+
+def star(n: int) -> Topology:
+    """Star with centre 0 and leaves ``1..n-1`` (n >= 2)."""
+    n = _check_n(n, 2)
+    i = np.arange(1, n)
+    return Topology.from_edges(n, np.column_stack([np.zeros_like(i), i]), name=f"star{n}")
+
+
+def grid(rows: int, cols: int | None = None) -> Topology:
+    """4-neighbour ``rows x cols`` grid (row-major numbering)."""
+    rows = _check_n(rows)
+    cols = rows if cols is None else _check_n(cols)
+    idx = np.arange(rows * cols).reshape(rows, cols)
+    e = np.r_[np.column_stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()]),
+              np.column_stack([idx[:-1, :].ravel(), idx[1:, :].ravel()])]
+    return Topology.from_edges(rows * cols, e, name=f"grid{rows}x{cols}")
+
+
+def random_geometric(n: int, radius: float | None = None, *, dim: int = 2, rng=None,
+                     connected: bool = True, max_tries: int = 100) -> Topology:
+    """Random geometric graph: ``n`` points uniform in the unit square (cube), edges
+    between points closer than ``radius``.
+
+    ``radius=None`` picks ``1.5 * sqrt(log(n) / (pi n))`` (just above the
+    connectivity threshold in 2-D). With ``connected=True`` draws are repeated
+    (same generator) until the graph is connected. Points are kept in
+    ``Topology.positions``.
+    """
+    n = _check_n(n)
+    gen = make_rng(rng)
+    if radius is None:
+        radius = 1.5 * np.sqrt(max(np.log(max(n, 2)), 1.0) / (np.pi * n)) if dim == 2 else 0.3
+    radius = check_positive("radius", radius)
+    for _ in range(max_tries):
+        pts = gen.random((n, dim))
+        pairs = cKDTree(pts).query_pairs(radius, output_type="ndarray")
+        g = Topology.from_edges(n, pairs, name=f"rgg{n}")
+        if not connected or g.is_connected():
+            return Topology(g.adjacency_sparse, name=g.name, positions=pts)
+    raise InvalidParameterError(
+        f"radius={radius!r} is too small: no connected random geometric graph on n={n} "
+        f"points in {max_tries} draws; use a larger radius or connected=False"
+    )
+
+
+def k_nearest(n: int, k: int = 3, *, points=None, dim: int = 2, rng=None) -> Topology:
+    """Symmetrised k-nearest-neighbour graph of ``n`` random (or given) points.
+
+    Each vehicle is joined to its ``k`` nearest vehicles (and every vehicle that
+    has it among its ``k`` nearest), so degrees lie in ``[k, ...]``.
+    """
+    n = _check_n(n, 2)
+    if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 1 <= k < n:
+        raise InvalidParameterError(f"k={describe(k)} is invalid: expected an integer in [1, {n - 1}]")
+    pts = make_rng(rng).random((n, dim)) if points is None else np.asarray(points, float)
+    _, nn = cKDTree(pts).query(pts, k=k + 1)
+    rows = np.repeat(np.arange(n), k)
+    cols = nn[:, 1:].ravel()
+    a = sp.csr_array((np.ones(rows.size), (rows, cols)), shape=(n, n))
+    a = ((a + a.T) > 0).astype(float).tocsr()
+    return Topology(sp.csr_array(a), name=f"knn{n}k{k}", positions=pts)
+
+
+def figure3() -> Topology:
+    """The 5-vehicle graph of [P] Fig. 3, adjacency of eq 4.
+
+    Eq 4 is symmetric, so the graph is undirected: the path 3-4-1-5-2 in the
+    paper's 1-based numbering (edges 1-4, 1-5, 2-5, 3-4), vehicles 0..4 here.
+    Its Laplacian is eq 6.
+    """
+    return Topology.from_edges(5, [(0, 3), (0, 4), (1, 4), (2, 3)], name="figure3")
+
+
+_BUILDERS = {
+    "complete": complete, "ring": ring, "cycle": ring, "path": path, "star": star,
+    "grid": grid, "random_geometric": random_geometric, "rgg": random_geometric,
+    "k_nearest": k_nearest, "knn": k_nearest,
+}
+NAMES = tuple(sorted([*_BUILDERS, "figure3"]))
+
+
+def named(name: str, n: int | None = None, **kwargs) -> Topology:
+    """A topology by name: one of ``NAMES`` ("complete", "ring", "path", "star",
+    "grid", "random_geometric", "k_nearest", "figure3", ...).
+
+    ``figure3`` takes no ``n`` (it has 5 vehicles); the others need it. Extra
+    keyword arguments go to the generator (``radius``, ``k``, ``rng``).
+
+    >>> named("ring", 4).laplacian()[0]
+    array([ 2., -1.,  0., -1.])
+    """
+    if name == "figure3":
+        if n not in (None, 5):
+            raise InvalidParameterError(f"n={n!r} is invalid for 'figure3': it has 5 vehicles")
+        return figure3()
+    if name not in _BUILDERS:
+        raise UnknownNameError(
+            f"name={name!r} is not a known topology: expected one of "
+            + ", ".join(repr(x) for x in NAMES)
+        )
+    if n is None:
+        raise InvalidParameterError(f"n=None is invalid for topology {name!r}: give the number of vehicles")
+    return _BUILDERS[name](n, **kwargs)

@@ -1,0 +1,8 @@
+"""The exact event-driven engine, scenarios and results (SPEC 8)."""
+
+from ._engine import simulate
+from ._result import EventTable, Result
+from ._scenario import Scenario, load_scenario
+from ._state import EngineState
+
+__all__ = ["simulate", "Scenario", "load_scenario", "Result", "EventTable", "EngineState"]

@@ -1,0 +1,343 @@
+"""The exact event-driven engine (SPEC 8).
+
+Between surfacings every reference vehicle holds its velocity, so positions are
+piecewise linear and the engine jumps from event to event; nothing is integrated
+with a fixed step. Continuous communication is solved in closed form with the
+matrix exponential. Two event loops exist and agree to round-off:
+
+* :func:`_run_reference`, a plain Python heap loop that supports every
+  communication model (including state-dependent self-triggered rules);
+* the compiled kernel (:mod:`optform.sim._kernel`) for models whose timetable
+  is known in advance (common and individual periods), used by default.
+"""
+
+from __future__ import annotations
+
+import heapq
+import sys
+import time as _time
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .. import __version__
+from ..errors import SimulationError
+from ._kernel import HAVE_NUMBA, run_timetable
+from ._result import EventTable, Result
+from ._state import EngineState
+from ._trajectory import PiecewiseLinear
+
+__all__ = ["simulate", "SAMPLE_EVENT_LIMIT"]
+
+#: sample at every event time as well as on the grid when there are at most this many
+SAMPLE_EVENT_LIMIT = 20000
+#: exact Lyapunov-rate check at every event in the reference loop up to this many vehicles
+LYAPUNOV_CHECK_LIMIT = 2000
+
+
+class _Progress:
+    """Periodic progress lines on stderr for long runs (every ~2 s)."""
+
+    def __init__(self, enabled: bool, horizon: float, label: str):
+        self.enabled, self.horizon, self.label = enabled, horizon, label
+        self.t0 = self.last = _time.perf_counter()
+
+    def update(self, t: float, events: int):
+        if not self.enabled:
+            return
+        now = _time.perf_counter()
+        if now - self.last >= 2.0:
+            self.last = now
+            frac = min(t / self.horizon, 1.0) if self.horizon > 0 else 1.0
+            rate = events / max(now - self.t0, 1e-9)
+            eta = (now - self.t0) * (1 - frac) / max(frac, 1e-9)
+            print(f"[{self.label}] t={t:.4g}/{self.horizon:g} ({100 * frac:.0f}%), "
+                  f"{events} surfacings, {rate:.3g}/s, ~{eta:.0f} s left", file=sys.stderr)
+
+
+def _sample_grid(horizon: float, samples: int, event_times=None) -> np.ndarray:
+    grid = np.linspace(0.0, horizon, max(int(samples), 2))
+    if event_times is not None and 0 < np.unique(event_times).size <= SAMPLE_EVENT_LIMIT:
+        grid = np.union1d(grid, event_times[event_times <= horizon])
+    return grid
+
+
+def _diag_q(state) -> np.ndarray | None:
+    qs = state.lyapunov_matrices
+    if qs is None or not state.stationary:
+        return None
+    diags = []
+    for q in qs:
+        q = sp.csr_array(q)
+        if (q - sp.diags_array(q.diagonal())).count_nonzero():
+            return None
+        diags.append(q.diagonal())
+    return np.column_stack(diags)
+
+
+# ------------------------------------------------------------------ continuous
+def _run_continuous(scenario, state, matrices, progress):
+    """``x(t) = x_f(t) + expm(-K M t) e0`` per axis (exact up to round-off)."""
+    t = _sample_grid(scenario.horizon, scenario.samples)
+    e0 = scenario.initial - scenario.formation.positions(0.0)
+    dim = e0.shape[1]
+    err = np.empty((t.size, state.n, dim))
+    uniform = np.allclose(np.diff(t), t[1] - t[0], rtol=1e-12, atol=0)
+    for k, m in enumerate(matrices):
+        a = -state.gain * sp.csr_array(m)
+        if uniform:
+            err[:, :, k] = spla.expm_multiply(a, e0[:, k], start=0.0, stop=t[-1],
+                                              num=t.size, endpoint=True)
+        else:  # pragma: no cover - the grid is uniform
+            err[:, :, k] = np.array([spla.expm_multiply(a * s, e0[:, k]) for s in t])
+    ref = scenario.formation.positions(t)
+    pos = ref + err
+    vel = scenario.formation.velocities(t) - state.gain * np.stack(
+        [(sp.csr_array(m) @ err[:, :, k].T).T for k, m in enumerate(matrices)], axis=-1)
+    return t, pos, vel, ref, EventTable.empty(dim), {}
+
+
+# ------------------------------------------------------------------ compiled timetable
+def _run_compiled(scenario, state, times, vehicles, progress):
+    n, dim = state.n, state.dim
+    if times.size == 0:
+        raise SimulationError("the timetable is empty")
+    cut = np.searchsorted(times, scenario.horizon, side="right")
+    times, vehicles = times[:cut], vehicles[:cut]
+    bounds = np.flatnonzero(np.r_[True, times[1:] != times[:-1], True])
+    group_times = times[bounds[:-1]]
+    centers = np.atleast_2d(scenario.formation.path.center(group_times)).reshape(-1, dim)
+    vels = np.atleast_2d(scenario.formation.path.velocity(group_times)).reshape(-1, dim)
+    t_s = _sample_grid(scenario.horizon, scenario.samples, group_times)
+    e = times.size
+    out_samples = np.empty((t_s.size, n, dim))
+    out_svel = np.empty((t_s.size, n, dim))
+    out_pos = np.empty((e, dim))
+    out_vel = np.empty((e, dim))
+    out_int = np.empty(e)
+    out_old = np.empty(e)
+    qdiag = _diag_q(state)
+    use_q = qdiag is not None
+    qarr = qdiag if use_q else np.zeros((1, 1))
+    if progress.enabled and e > 1_000_000:
+        print(f"[{scenario.name}] compiled engine: {e} surfacings of {n} vehicles",
+              file=sys.stderr)
+    n_inc, first_inc = run_timetable(
+        times, vehicles.astype(np.int64), bounds.astype(np.int64), centers, vels,
+        np.ascontiguousarray(state.offsets), state.indptr, state.indices,
+        np.ascontiguousarray(state.data), state.gain, state.x_rec, state.t_rec, state.u,
+        state.extrapolate, t_s, out_samples, out_svel, out_pos, out_vel, out_int, out_old,
+        qarr, use_q)
+    events = EventTable(time=times, vehicle=vehicles.astype(np.int64), position=out_pos,
+                        velocity=out_vel, interval=out_int,
+                        clamp=np.zeros(e, np.int8), oldest_record=out_old)
+    ref = scenario.formation.positions(t_s)
+    extra = {"lyapunov_checked": bool(use_q)}
+    if use_q:
+        extra |= {"lyapunov_increases": int(n_inc),
+                  "lyapunov_first_increase": float(first_inc) if n_inc else None}
+    return t_s, out_samples, out_svel, ref, events, extra
+
+
+# ------------------------------------------------------------------ reference loop
+def _run_reference(scenario, state, model, progress, max_zero_intervals=1000):
+    """Plain heap loop: every model, every rule. Returns the same as the kernel."""
+    n, dim = state.n, state.dim
+    horizon = scenario.horizon
+    check_v = state.lyapunov_matrices is not None and n <= LYAPUNOV_CHECK_LIMIT
+    cols = {k: [] for k in ("time", "vehicle", "position", "velocity", "interval", "clamp",
+                            "oldest_record")}
+    sample_t = np.linspace(0.0, horizon, max(int(scenario.samples), 2))
+    samples, sample_vel, sample_at = [], [], []
+    event_times = []
+    version = np.zeros(n, np.int64)
+    heap: list = []
+    zero_run = np.zeros(n, np.int64)
+    clamp_now = np.zeros(n, np.int8)
+    stats = {"lyapunov_checked": bool(check_v), "lyapunov_increases": 0,
+             "lyapunov_first_increase": None, "deadlock": None}
+    s_idx = 0
+    n_events = 0
+
+    def emit_samples(upto):
+        nonlocal s_idx
+        while s_idx < sample_t.size and sample_t[s_idx] <= upto:
+            sample_at.append(sample_t[s_idx])
+            samples.append(state.positions(sample_t[s_idx]))
+            sample_vel.append(state.u.copy())
+            s_idx += 1
+
+    def note_increase(vdot, t):
+        scale = 1e-9 * (abs(vdot) + 1.0) if not np.isfinite(vdot) else 1e-12
+        if vdot > scale:
+            stats["lyapunov_increases"] += 1
+            if stats["lyapunov_first_increase"] is None:
+                stats["lyapunov_first_increase"] = float(t)
+
+    def process(group, t, first=False):
+        nonlocal n_events
+        emit_samples(t)
+        if check_v and not first:
+            note_increase(state.lyapunov_rate(t), t)
+        interval = np.full(group.size, np.nan) if first else t - state.t_rec[group]
+        state.x_rec[group] = state.positions(t, group)
+        state.t_rec[group] = t
+        oldest = np.array([t - state.t_rec[state.neighbors(i)].min()
+                           if state.neighbors(i).size else 0.0 for i in group])
+        state.u[group] = state.controls(group, t)
+        if check_v:
+            note_increase(state.lyapunov_rate(t), t)
+        cols["time"].append(np.full(group.size, t))
+        cols["vehicle"].append(group.copy())
+        cols["position"].append(state.x_rec[group].copy())
+        cols["velocity"].append(state.u[group].copy())
+        cols["interval"].append(interval)
+        cols["clamp"].append(clamp_now[group].copy())
+        cols["oldest_record"].append(oldest)
+        event_times.append(t)
+        n_events += group.size
+
+    def push(sched):
+        for v, tn, c in zip(sched.vehicles, sched.times, sched.clamp, strict=True):
+            version[v] += 1
+            clamp_now[v] = c
+            if np.isfinite(tn):
+                heapq.heappush(heap, (float(tn), int(v), int(version[v])))
+
+    everyone = np.arange(n)
+    process(everyone, 0.0, first=True)
+    push(model.schedule(state, everyone, 0.0))
+    while heap:
+        t, v, ver = heapq.heappop(heap)
+        if ver != version[v]:
+            continue
+        if t > horizon:
+            break
+        triggered = [v]
+        while heap and heap[0][0] == t:
+            _, v2, ver2 = heapq.heappop(heap)
+            if ver2 == version[v2]:
+                triggered.append(v2)
+        trig = np.unique(np.asarray(triggered, dtype=np.int64))
+        group = np.unique(np.asarray(model.participants(state, trig, t), dtype=np.int64))
+        process(group, t)
+        sched = model.schedule(state, group, t)
+        zero = sched.vehicles[sched.times <= t]
+        zero_run[sched.vehicles] = np.where(sched.times <= t, zero_run[sched.vehicles] + 1, 0)
+        if zero.size and zero_run.max() >= max_zero_intervals:
+            worst = int(np.argmax(zero_run))
+            stats["deadlock"] = {"time": float(t), "vehicle": worst,
+                                 "zero_intervals": int(zero_run[worst])}
+            break
+        push(sched)
+        progress.update(t, n_events)
+    emit_samples(horizon)
+    horizon_end = stats["deadlock"]["time"] if stats["deadlock"] else horizon
+    cat = lambda k, shape: np.concatenate(cols[k]) if cols[k] else np.zeros(shape)  # noqa: E731
+    events = EventTable(time=cat("time", 0), vehicle=cat("vehicle", 0).astype(np.int64),
+                        position=cat("position", (0, dim)), velocity=cat("velocity", (0, dim)),
+                        interval=cat("interval", 0), clamp=cat("clamp", 0).astype(np.int8),
+                        oldest_record=cat("oldest_record", 0))
+    t_s = np.asarray(sample_at)
+    pos = np.asarray(samples).reshape(-1, n, dim)
+    vel = np.asarray(sample_vel).reshape(-1, n, dim)
+    # add the event instants to the samples for small runs (exact kinks in plots)
+    ev_t = np.asarray(event_times)
+    if 0 < ev_t.size <= SAMPLE_EVENT_LIMIT:
+        extra_t = np.setdiff1d(ev_t, t_s)
+        if extra_t.size:
+            tr = PiecewiseLinear(events, scenario.initial)
+            allt = np.r_[t_s, extra_t]
+            order = np.argsort(allt, kind="stable")
+            pos = np.concatenate([pos, tr.positions(extra_t)])[order]
+            vel = np.concatenate([vel, tr.velocities(extra_t)])[order]
+            t_s = allt[order]
+    stats["horizon_reached"] = float(horizon_end)
+    ref = scenario.formation.positions(t_s)
+    return t_s, pos, vel, ref, events, stats
+
+
+# ------------------------------------------------------------------ entry point
+def simulate(scenario, *, engine: str | None = None, progress: bool | None = None) -> Result:
+    """Simulate a scenario exactly, event to event, and return a frozen :class:`Result`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        What to simulate (topology, formation, law, gain, communication, horizon).
+    engine : {"auto", "compiled", "reference"}, optional
+        ``"compiled"`` runs state-independent timetables in the numba kernel,
+        ``"reference"`` the plain Python heap loop; ``"auto"`` (default, or
+        ``scenario.engine``) picks the kernel where it applies.
+    progress : bool, optional
+        Print periodic progress lines on stderr (default: for runs over ~2 s).
+
+    Returns
+    -------
+    Result
+        ``t (T,)``, ``positions (T, N, d)``, ``references (T, N, d)``, the events
+        table and statistics; see :class:`Result`.
+
+    Notes
+    -----
+    The closed loop is ``e' = -K M e`` with ``M`` of the chosen law; under sampled
+    communication vehicle ``i`` holds ``u_i = x_f'(t_k) - K sum_j M_ij (x_j - x_f,j)``
+    computed from the hub at its surfacing ``t_k`` (SPEC 3). A common period
+    gives exactly ``e_{k+1} = (I - tau K M) e_k``.
+    """
+    from ..comm import SampledModel
+    from ._scenario import Scenario
+
+    if not isinstance(scenario, Scenario):
+        from ..errors import InvalidParameterError
+
+        raise InvalidParameterError(
+            f"scenario={type(scenario).__name__} is invalid: expected an optform.Scenario "
+            "(build one, or load a TOML file with optform.load_scenario)")
+    scenario = scenario.resolved()
+    engine = engine or scenario.engine
+    show = True if progress is None else bool(progress)
+    prog = _Progress(show, scenario.horizon, scenario.name)
+    t0 = _time.perf_counter()
+    matrices = scenario.law.matrices(scenario.topology, scenario.formation.points,
+                                     scenario.pinning)
+    try:
+        qs = scenario.law.lyapunov_matrices(scenario.topology, scenario.formation.points,
+                                            scenario.pinning)
+    except Exception:  # noqa: BLE001 - V undefined for this law/formation: not checked
+        qs = None
+    if scenario.topology.directed:
+        qs = None  # the sound V of each law is proven for undirected graphs only
+    state = EngineState(scenario, matrices, qs)
+    model = scenario.communication
+    model.validate(state.n)
+    if model.continuous:
+        t, pos, vel, ref, events, extra = _run_continuous(scenario, state, matrices, prog)
+        used = "closed-form"
+    elif isinstance(model, SampledModel):
+        table = model.fixed_schedule(state.n, scenario.horizon)
+        use_kernel = table is not None and engine in ("auto", "compiled") and HAVE_NUMBA
+        if engine == "compiled" and not use_kernel:
+            raise SimulationError(
+                f"engine='compiled' needs a state-independent timetable and numba; model "
+                f"{model.name!r} {'has none' if table is None else 'is fine but numba is missing'}")
+        if use_kernel:
+            t, pos, vel, ref, events, extra = _run_compiled(scenario, state, *table, prog)
+            used = "compiled"
+        else:
+            t, pos, vel, ref, events, extra = _run_reference(scenario, state, model, prog)
+            used = "reference"
+    else:
+        raise SimulationError(f"communication={model!r} is not a communication model")
+    wall = _time.perf_counter() - t0
+    extra = dict(extra)
+    extra.update(engine=used, wall_time_s=wall)
+    lyap = None
+    if qs is not None:
+        err = pos - ref
+        lyap = 0.5 * sum(np.einsum("tn,tn->t", err[:, :, k], (q @ err[:, :, k].T).T)
+                         for k, q in enumerate(qs))
+    return Result.build(scenario=scenario, t=t, positions=pos, velocities=vel,
+                        references=ref, events=events, lyapunov=lyap, extra_stats=extra,
+                        version=__version__)

@@ -1,0 +1,139 @@
+"""Compiled fast path of the event engine for state-independent timetables.
+
+numba is used here because the target (5e5 surfacings per second at N = 1e4)
+is out of reach of a Python-level loop (measured 3e4 to 7e4 per second) and the
+events are inherently sequential. :func:`optform.sim._engine._run_reference`
+is the plain reference the tests compare this kernel with, event by event.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:  # numba is a core dependency; the reference path still works without it
+    from numba import njit
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only without numba
+    HAVE_NUMBA = False
+
+    def njit(*args, **kwargs):
+        def wrap(fn):
+            return fn
+
+        return wrap(args[0]) if args and callable(args[0]) else wrap
+
+__all__ = ["run_timetable", "HAVE_NUMBA"]
+
+
+@njit(cache=True, nogil=True)
+def run_timetable(ev_time, ev_vehicle, group_start, grp_center, grp_vel, offsets,
+                  indptr, indices, data, gain, x_rec, t_rec, u, extrapolate,
+                  sample_times, out_samples, out_sample_vel,
+                  out_pos, out_vel, out_interval, out_oldest, qdiag, use_q):
+    """Run a sorted timetable of surfacings; see the module docstring.
+
+    Groups are runs of equal times (``group_start``, length G+1). For each group:
+    every member uploads (position at ``t``), then every member computes its
+    velocity from the hub, then all switch. Returns the counts of Lyapunov
+    increases and the time of the first one (``-1`` if none), for diagonal ``Q``.
+    """
+    n, d = x_rec.shape
+    n_groups = group_start.size - 1
+    s_idx = 0
+    n_samples = sample_times.size
+    max_group = 0
+    for g in range(n_groups):
+        size = group_start[g + 1] - group_start[g]
+        if size > max_group:
+            max_group = size
+    unew = np.zeros((max_group, d))
+    # V'(t) = A + B t for diagonal Q and a stationary formation
+    acc_a = 0.0
+    acc_b = 0.0
+    center0 = grp_center[0]
+    if use_q:
+        for i in range(n):
+            for k in range(d):
+                e0 = x_rec[i, k] - offsets[i, k] - center0[k] - u[i, k] * t_rec[i]
+                acc_a += qdiag[i, k] * e0 * u[i, k]
+                acc_b += qdiag[i, k] * u[i, k] * u[i, k]
+    n_increase = 0
+    first_increase = -1.0
+    for g in range(n_groups):
+        g0 = group_start[g]
+        g1 = group_start[g + 1]
+        t = ev_time[g0]
+        # samples strictly before this event time (and at it: position is continuous)
+        while s_idx < n_samples and sample_times[s_idx] <= t:
+            ts = sample_times[s_idx]
+            for i in range(n):
+                for k in range(d):
+                    out_samples[s_idx, i, k] = x_rec[i, k] + u[i, k] * (ts - t_rec[i])
+                    out_sample_vel[s_idx, i, k] = u[i, k]
+            s_idx += 1
+        if use_q:
+            vminus = acc_a + acc_b * t
+            scale = abs(acc_a) + abs(acc_b * t)
+            if vminus > 1e-9 * scale + 1e-300 and g > 0:
+                n_increase += 1
+                if first_increase < 0:
+                    first_increase = t
+        # upload
+        for e in range(g0, g1):
+            i = ev_vehicle[e]
+            dt = t - t_rec[i]
+            out_interval[e] = dt if g > 0 else np.nan
+            if use_q:
+                for k in range(d):
+                    e0 = x_rec[i, k] - offsets[i, k] - center0[k] - u[i, k] * t_rec[i]
+                    acc_a -= qdiag[i, k] * e0 * u[i, k]
+                    acc_b -= qdiag[i, k] * u[i, k] * u[i, k]
+            for k in range(d):
+                x_rec[i, k] = x_rec[i, k] + u[i, k] * dt
+            t_rec[i] = t
+        # compute from the hub
+        for e in range(g0, g1):
+            i = ev_vehicle[e]
+            oldest = 0.0
+            for k in range(d):
+                unew[e - g0, k] = grp_vel[g, k]
+            for p in range(indptr[i], indptr[i + 1]):
+                j = indices[p]
+                age = t - t_rec[j]
+                if age > oldest:
+                    oldest = age
+                for k in range(d):
+                    if extrapolate:
+                        xj = x_rec[j, k] + u[j, k] * age
+                    else:
+                        xj = x_rec[j, k]
+                    unew[e - g0, k] -= gain * data[p, k] * (xj - offsets[j, k] - grp_center[g, k])
+            out_oldest[e] = oldest
+        # switch
+        for e in range(g0, g1):
+            i = ev_vehicle[e]
+            for k in range(d):
+                u[i, k] = unew[e - g0, k]
+                out_pos[e, k] = x_rec[i, k]
+                out_vel[e, k] = u[i, k]
+            if use_q:
+                for k in range(d):
+                    e0 = x_rec[i, k] - offsets[i, k] - center0[k] - u[i, k] * t_rec[i]
+                    acc_a += qdiag[i, k] * e0 * u[i, k]
+                    acc_b += qdiag[i, k] * u[i, k] * u[i, k]
+        if use_q:
+            vplus = acc_a + acc_b * t
+            scale = abs(acc_a) + abs(acc_b * t)
+            if vplus > 1e-9 * scale + 1e-300:
+                n_increase += 1
+                if first_increase < 0:
+                    first_increase = t
+    while s_idx < n_samples:
+        ts = sample_times[s_idx]
+        for i in range(n):
+            for k in range(d):
+                out_samples[s_idx, i, k] = x_rec[i, k] + u[i, k] * (ts - t_rec[i])
+                out_sample_vel[s_idx, i, k] = u[i, k]
+        s_idx += 1
+    return n_increase, first_increase

@@ -1,0 +1,59 @@
+"""Helpers shared by the studies: output folder, headless matplotlib, JSON numbers."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["plt", "prepare_out", "write_outputs"]
+
+
+def prepare_out(out_dir) -> Path:
+    """Create and return the output folder."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating):
+        v = float(obj)
+        return v if np.isfinite(v) else str(v)
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return str(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def write_outputs(name: str, out_dir, numbers: dict, fig=None) -> dict:
+    """Write ``<name>.png`` (if ``fig``) and ``<name>.json`` into ``out_dir``.
+
+    Returns the numbers with the written paths added under ``"files"``.
+    """
+    out = prepare_out(out_dir)
+    files = {}
+    if fig is not None:
+        png = out / f"{name}.png"
+        fig.savefig(png, dpi=110, bbox_inches="tight")
+        plt.close(fig)
+        files["png"] = str(png)
+    numbers = dict(numbers)
+    numbers["files"] = files | {"json": str(out / f"{name}.json")}
+    (out / f"{name}.json").write_text(json.dumps(_jsonable(numbers), indent=2))
+    return numbers
