@@ -172,7 +172,8 @@ class NMPCWeights:
 
     Stage cost at node ``k`` (per vehicle):
     ``position |p_k - r_k|^2 + velocity |(s cos th, s sin th)_k - r'_k|^2
-    + speed_rate (s_k - s_{k-1})^2 + turn_rate omega_k^2 + turn_rate_change (omega_k - omega_{k-1})^2``,
+    + speed_rate (s_k - s_{k-1})^2 + turn_rate omega_k^2
+    + turn_rate_change (omega_k - omega_{k-1})^2``,
     and ``terminal |p_H - r_H|^2`` at the end of the horizon.
     """
 

@@ -383,7 +383,8 @@ def track(reference, initial_states, model: Unicycle | None = None, controller=N
         raise InvalidParameterError(f"model={describe(model)} is invalid: expected a Unicycle")
     if not isinstance(controller, HandPosition | Kanayama | NMPC):
         raise InvalidParameterError(
-            f"controller={describe(controller)} is invalid: expected HandPosition, Kanayama or NMPC")
+            f"controller={describe(controller)} is invalid: expected HandPosition, Kanayama "
+            "or NMPC")
     dt = check_positive("dt", dt)
     t0 = float(as_float_array("t0", t0, ndim=0))
     t_end = float(as_float_array("t_end", t_end, ndim=0))

@@ -136,7 +136,7 @@ class Unicycle:
         if bad.size:
             i = int(bad[0])
             raise InvalidParameterError(
-                f"infeasible speed limits: s_min={lo[i]!r} > s_max={hi[i]!r}"
+                f"infeasible speed limits: s_min={float(lo[i])!r} > s_max={float(hi[i])!r}"
                 + (f" for vehicle {i}" if lo.size > 1 else "")
                 + ": expected s_min <= s_max"
             )
@@ -165,7 +165,8 @@ class Unicycle:
             arr = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
             if arr.size not in (1, n):
                 raise ShapeMismatchError(
-                    f"{name} has {arr.size} per-vehicle entries: expected 1 or one per vehicle ({n})"
+                    f"{name} has {arr.size} per-vehicle entries: expected 1 or one per "
+                    f"vehicle ({n})"
                 )
             rows.append(np.broadcast_to(arr, (n,)))
         return np.array(rows)
@@ -209,7 +210,8 @@ class Unicycle:
         x = as_float_array("states", states, ndim=2)
         u = as_float_array("controls", controls, ndim=2)
         if x.shape[1] != 3:
-            raise ShapeMismatchError(f"states has shape {x.shape}: expected (N, 3) rows x, y, theta")
+            raise ShapeMismatchError(
+                f"states has shape {x.shape}: expected (N, 3) rows x, y, theta")
         if u.shape != (x.shape[0], 2):
             raise ShapeMismatchError(
                 f"controls has shape {u.shape}: expected ({x.shape[0]}, 2) rows speed, turn rate"
