@@ -8,14 +8,36 @@ linear_sum_assignment
 AssignmentLP
     The LP for one shape, built once with a ``cp.Parameter`` cost; re-solve
     with new costs cheaply (timings per phase).
+assign, AssignmentResult, cost_matrix
+    Vehicle-level: slot of each vehicle for Euclidean / squared cost, sum or
+    bottleneck objective, partial knowledge (``known``), distributed auction.
+permute_formation
+    Eq (56), ``x_f* = Q x_f``: the slots reordered so row i is vehicle i's.
+bottleneck_assignment, auction_assignment, distributed_auction
+    The back ends, on a cost matrix.
 """
 
+from ._auction import AuctionResult, auction_assignment
+from ._bottleneck import bottleneck_assignment
+from ._distributed import DistributedResult, distributed_auction
 from ._lp import LP_SOLVERS, AssignmentLP
 from ._lsap import AUTO_SPARSE_MIN, METHODS, linear_sum_assignment
+from ._vehicle import COSTS, OBJECTIVES, AssignmentResult, assign, cost_matrix, permute_formation
 
 __all__ = [
     "AUTO_SPARSE_MIN",
+    "COSTS",
+    "OBJECTIVES",
     "AssignmentLP",
+    "AssignmentResult",
+    "AuctionResult",
+    "DistributedResult",
+    "assign",
+    "auction_assignment",
+    "bottleneck_assignment",
+    "cost_matrix",
+    "distributed_auction",
+    "permute_formation",
     "LP_SOLVERS",
     "METHODS",
     "linear_sum_assignment",

@@ -466,7 +466,7 @@ def _tolerance(scale):
     return 1e-11 * (1.0 + scale)
 
 
-def solve_dense_sparse(cost, k=8, max_rounds=6, fallback=None):
+def solve_dense_sparse(cost, k=16, max_rounds=6, fallback=None):
     """Optimal assignment of a dense (n <= m) cost matrix via candidate graph + certificate.
 
     ``cost`` is float64, C-contiguous, NaN/-inf free (+inf = forbidden). Returns
@@ -502,7 +502,7 @@ def solve_dense_sparse(cost, k=8, max_rounds=6, fallback=None):
     return col4row, u, v, stats
 
 
-def solve_points_sparse(p, g, squared=False, k=8, max_rounds=6, fallback=None):
+def solve_points_sparse(p, g, squared=False, k=16, max_rounds=6, fallback=None):
     """Optimal assignment of points ``p`` (n, d) to points ``g`` (m, d), n <= m.
 
     Cost ``|p_i - g_j|`` (or squared). Candidate graph from k-d trees.

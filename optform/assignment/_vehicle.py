@@ -1,0 +1,297 @@
+"""Vehicle-level assignment: which formation slot each vehicle takes ([P] 4.5).
+
+``assign(positions, slots)`` builds the trip costs (eq 51: Euclidean distance,
+or its square, the CAPT cost of Turpin et al. 2014, which gives non-crossing
+straight paths), solves for the ``sum`` or the ``bottleneck`` (longest trip)
+objective and returns a frozen :class:`AssignmentResult`.
+``permute_formation`` applies the permutation to the slots, eq (56)
+``x_f* = Q x_f``, so that row i of the result is vehicle i's slot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validation import as_positions, check_choice, check_positive, describe
+from ..errors import DisconnectedGraphError, InvalidParameterError, ShapeMismatchError
+from ._lsap import AUTO_SPARSE_MIN, linear_sum_assignment
+
+__all__ = ["AssignmentResult", "assign", "permute_formation", "cost_matrix", "COSTS",
+           "OBJECTIVES", "VEHICLE_METHODS"]
+
+COSTS = ("euclidean", "sqeuclidean")
+OBJECTIVES = ("sum", "bottleneck")
+VEHICLE_METHODS = ("auto", "lp", "lsa", "auction", "sparse", "distributed")
+
+
+@dataclass(frozen=True)
+class AssignmentResult:
+    """Result of :func:`assign`.
+
+    Attributes
+    ----------
+    slot_of : (N,) int array
+        Slot index of each vehicle (row i of ``slots[slot_of]`` is vehicle i's slot).
+    total : float
+        Sum of the chosen cost over the vehicles (distance, or squared distance).
+    total_distance : float
+        Sum of the straight-line trip lengths.
+    longest : float
+        Longest trip (Euclidean distance).
+    trips : (N,) float array
+        Trip length of each vehicle.
+    cost, objective, method : str
+        What was solved and how (``method`` is the back end actually used).
+    learn_rounds : (N,) int array
+        Hops after which each vehicle knows the slots (0 where ``known``).
+    messages : int or None
+        Messages of the distributed auction.
+    gap : float or None
+        Distributed auction: total minus the exact optimum (>= 0).
+    stats : dict
+        Back-end details (sparse rounds, auction bids, ...).
+    """
+
+    slot_of: np.ndarray
+    total: float
+    total_distance: float
+    longest: float
+    trips: np.ndarray
+    cost: str
+    objective: str
+    method: str
+    learn_rounds: np.ndarray
+    messages: int | None = None
+    gap: float | None = None
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def permutation(self) -> np.ndarray:
+        """Q with ``Q[i, slot_of[i]] = 1`` (N x M), so ``Q @ slots`` is eq (56)."""
+        q = np.zeros((self.slot_of.size, self._m))
+        q[np.arange(self.slot_of.size), self.slot_of] = 1.0
+        return q
+
+    @property
+    def _m(self) -> int:
+        return int(self.stats.get("slots", self.slot_of.size))
+
+
+def cost_matrix(positions, slots, cost: str = "euclidean") -> np.ndarray:
+    """Trip costs ``c_ij`` (N x M) between vehicles and slots (eq 51, or squared).
+
+    Examples
+    --------
+    >>> cost_matrix([[8.0], [9.0]], [[1.0], [4.0]])
+    array([[7., 4.],
+           [8., 5.]])
+    """
+    from scipy.spatial.distance import cdist
+
+    check_choice("cost", cost, COSTS)
+    p = as_positions("positions", positions)
+    g = as_positions("slots", slots)
+    if p.shape[1] != g.shape[1]:
+        raise ShapeMismatchError(
+            f"positions have {p.shape[1]} coordinates and slots {g.shape[1]}: expected the same"
+        )
+    return cdist(p, g, "sqeuclidean" if cost == "sqeuclidean" else "euclidean")
+
+
+def _learn_rounds(n, known, graph):
+    if known is None:
+        return np.zeros(n, int), None
+    k = np.asarray(known)
+    if k.dtype == bool:
+        if k.shape != (n,):
+            raise ShapeMismatchError(f"known has shape {k.shape}: expected ({n},) booleans")
+        mask = k
+    else:
+        if k.ndim != 1 or (k.size and (k.min() < 0 or k.max() >= n)) or \
+                not np.issubdtype(k.dtype, np.integer):
+            raise InvalidParameterError(
+                f"known={describe(known)} is invalid: expected vehicle indices in [0, {n}) "
+                f"or a boolean mask of length {n}"
+            )
+        mask = np.zeros(n, bool)
+        mask[k] = True
+    if not mask.any():
+        raise InvalidParameterError(
+            f"known={describe(known)} is invalid: at least one vehicle must know the slots (a0 = 1)"
+        )
+    adj = _adjacency(n, graph)
+    from scipy.sparse.csgraph import shortest_path
+
+    d = shortest_path(adj.astype(float), unweighted=True, indices=np.nonzero(mask)[0])
+    hops = d.min(axis=0)
+    if not np.isfinite(hops).all():
+        bad = int(np.nonzero(~np.isfinite(hops))[0][0])
+        raise DisconnectedGraphError(
+            f"vehicle {bad} cannot learn the slots: no path in graph from a vehicle that knows them "
+            f"(known={describe(known)})"
+        )
+    return hops.astype(int), adj
+
+
+def _adjacency(n, graph):
+    if graph is None:
+        adj = np.ones((n, n), bool)
+        np.fill_diagonal(adj, False)
+        return adj
+    a = getattr(graph, "adjacency", graph)
+    a = a() if callable(a) else a
+    if hasattr(a, "toarray"):
+        a = a.toarray()
+    a = np.asarray(a, dtype=float)
+    if a.shape != (n, n):
+        raise ShapeMismatchError(f"graph adjacency has shape {a.shape}: expected ({n}, {n})")
+    adj = a != 0
+    np.fill_diagonal(adj, False)
+    return adj | adj.T
+
+
+def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", known=None,
+           graph=None, method: str = "auto", solver: str | None = None,
+           eps: float | None = None) -> AssignmentResult:
+    """Assign each vehicle a formation slot ([P] eqs 51-56).
+
+    Parameters
+    ----------
+    positions : (N,) or (N, d) array
+        Vehicle positions (d = 1, 2 or 3).
+    slots : (M,) or (M, d) array
+        Formation slots x_f (M >= N).
+    cost : {"euclidean", "sqeuclidean"}
+        Trip cost: distance (eq 51) or squared distance (CAPT; strictly convex,
+        so the optimal straight paths do not cross and ties are rare).
+    objective : {"sum", "bottleneck"}
+        Minimise the total cost, or the longest trip (then the total among those).
+    known : bool mask or indices, optional
+        Vehicles that know the slots (the paper's a0 = 1 subset). The others
+        learn them through ``graph`` one hop per round; reported as
+        ``learn_rounds`` and used by ``method="distributed"``.
+    graph : (N, N) adjacency or object with ``.adjacency``, optional
+        Communication graph (default complete).
+    method : {"auto", "lp", "lsa", "auction", "sparse", "distributed"}
+        ``"auto"``: scipy below ``AUTO_SPARSE_MIN`` vehicles, the certified
+        k-nearest sparse solver (k-d trees, no dense matrix) above.
+        ``"distributed"``: the distributed auction over ``graph``.
+    solver : str, optional
+        cvxpy solver for ``method="lp"``.
+    eps : float, optional
+        Bid increment of ``method="distributed"`` (or final epsilon of ``"auction"``).
+
+    Returns
+    -------
+    AssignmentResult
+
+    Examples
+    --------
+    >>> r = assign([10.0, 0.0, 5.0], [1.0, 4.0, 7.0], cost="sqeuclidean")
+    >>> r.slot_of, r.total
+    (array([2, 0, 1]), 11.0)
+    """
+    check_choice("cost", cost, COSTS)
+    check_choice("objective", objective, OBJECTIVES)
+    check_choice("method", method, VEHICLE_METHODS)
+    p = as_positions("positions", positions)
+    g = as_positions("slots", slots)
+    if p.shape[1] != g.shape[1]:
+        raise ShapeMismatchError(
+            f"positions have {p.shape[1]} coordinates and slots {g.shape[1]}: expected the same"
+        )
+    n, m = p.shape[0], g.shape[0]
+    if m < n:
+        raise ShapeMismatchError(f"slots has {m} rows: expected at least one per vehicle ({n})")
+    if eps is not None:
+        check_positive("eps", eps)
+    learn, adj = _learn_rounds(n, known, graph)
+    stats: dict = {"slots": m}
+    messages = gap = None
+    squared = cost == "sqeuclidean"
+    used = method
+    if n == 0:
+        col4row = np.empty(0, np.int64)
+        used = "none"
+    elif objective == "bottleneck":
+        from ._bottleneck import bottleneck_assignment
+
+        if method not in ("auto", "lsa"):
+            raise InvalidParameterError(
+                f"method={method!r} is invalid with objective='bottleneck': expected 'auto' or 'lsa'"
+            )
+        c = cost_matrix(p, g, cost)
+        d = c if not squared else np.sqrt(c)
+        col4row, t = bottleneck_assignment(d, tiebreak=c)
+        stats["threshold"] = t
+        used = "bottleneck"
+    elif method == "distributed":
+        from ._distributed import distributed_auction
+
+        c = cost_matrix(p, g, cost)
+        res = distributed_auction(c, _adjacency(n, graph) if adj is None else adj,
+                                  learn_round=learn, eps=eps)
+        col4row = res.col4row
+        messages = res.messages
+        opt = c[linear_sum_assignment(c, method="lsa")].sum()
+        gap = float(c[np.arange(n), col4row].sum() - opt)
+        stats.update(rounds=res.rounds, bids=res.bids, eps=res.eps, bound=res.bound)
+    elif method == "sparse" or (method == "auto" and n >= AUTO_SPARSE_MIN):
+        from ._sparse import solve_points_sparse
+
+        def fallback():
+            return linear_sum_assignment(cost_matrix(p, g, cost), method="lsa")[1]
+
+        col4row, _, _, st = solve_points_sparse(p, g, squared=squared, fallback=fallback)
+        stats.update(st.as_dict())
+        used = "sparse" if not st.fallback else "lsa"
+    else:
+        c = cost_matrix(p, g, cost)
+        if method == "auto":
+            used = "lsa"
+        if method == "auction":
+            from ._auction import auction_assignment
+
+            res = auction_assignment(c, eps=eps)
+            col4row = res.col4row
+            stats.update(bids=res.bids, phases=res.phases, eps=res.eps, bound=res.bound)
+        else:
+            col4row = linear_sum_assignment(c, method=used, solver=solver)[1]
+    col4row = np.asarray(col4row, np.int64)
+    diff = p - g[col4row]
+    trips = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+    total = float(np.sum(trips ** 2) if squared else np.sum(trips))
+    return AssignmentResult(
+        slot_of=col4row, total=total, total_distance=float(trips.sum()),
+        longest=float(trips.max(initial=0.0)), trips=trips, cost=cost, objective=objective,
+        method=used, learn_rounds=learn, messages=messages, gap=gap, stats=stats,
+    )
+
+
+def permute_formation(positions, slots, **assign_kwargs) -> np.ndarray:
+    """Reorder the formation slots so that row i is vehicle i's optimal slot (eq 56).
+
+    ``x_f* = Q x_f`` with Q the assignment's permutation matrix. Takes the
+    keyword arguments of :func:`assign` (``cost``, ``objective``, ``method``...).
+
+    Parameters
+    ----------
+    positions : (N, d) array
+        Current vehicle positions.
+    slots : (N, d) array
+        Formation slots x_f in their preassigned order.
+
+    Returns
+    -------
+    (N, d) array (the same shape as ``slots``; 1-D in, 1-D out)
+
+    Examples
+    --------
+    >>> permute_formation([10.0, 0.0, 5.0], [1.0, 4.0, 7.0], cost="sqeuclidean")
+    array([7., 1., 4.])
+    """
+    g = np.asarray(slots, dtype=float)
+    res = assign(positions, slots, **assign_kwargs)
+    return g[res.slot_of].copy()
