@@ -281,7 +281,7 @@ def _build_nmpc_function(ctrl: NMPC) -> ca.Function:
     opti.minimize(cost)
     opti.subject_to(opti.bounded(lim[0], U[0, :], lim[1]))
     opti.subject_to(opti.bounded(-lim[2], U[1, :], lim[2]))
-    opti.solver("ipopt", {"print_time": False, "error_on_fail": False},
+    opti.solver("ipopt", {"print_time": False, "error_on_fail": False, "expand": True},
                 {"print_level": 0, "sb": "yes", "max_iter": ctrl.max_iter, "tol": 1e-6})
     return opti.to_function("nmpc", [x0, rpos, rvel, lim, uprev, X, U], [U, X],
                             ["x0", "rpos", "rvel", "lim", "uprev", "X_guess", "U_guess"],

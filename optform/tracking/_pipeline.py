@@ -55,7 +55,7 @@ def _as_reference_callable(reference):
     )
 
 
-def _call_reference(f, t: float, n: int):
+def _call_reference(f, t: float, n: int, check_finite: bool = True):
     out = f(float(t))
     if not isinstance(out, tuple | list) or len(out) not in (2, 3):
         raise ShapeMismatchError(
@@ -65,12 +65,17 @@ def _call_reference(f, t: float, n: int):
     names = ("positions", "velocities", "accelerations")
     arrs = []
     for name, a in zip(names, out, strict=False):
-        arr = as_float_array(f"reference({t:g}) {name}", a)
+        try:
+            arr = np.asarray(a, dtype=float)
+        except (TypeError, ValueError):
+            arr = as_float_array(f"reference({t:g}) {name}", a)  # raises with the message
         if arr.shape != (n, 2):
             raise ShapeMismatchError(
                 f"reference({t:g}) returned {name} of shape {arr.shape}: expected ({n}, 2), "
                 f"one (x, y) row per vehicle ({n} vehicles in initial_states)"
             )
+        if check_finite and not np.all(np.isfinite(arr)):
+            as_float_array(f"reference({t:g}) {name}", arr)  # raises NonFiniteError
         arrs.append(arr)
     return arrs
 
@@ -80,7 +85,7 @@ def _sample_reference(f, times: np.ndarray, n: int):
     vel = np.empty((times.size, n, 2))
     acc = None
     for k, t in enumerate(times):
-        arrs = _call_reference(f, t, n)
+        arrs = _call_reference(f, t, n, check_finite=False)
         pos[k], vel[k] = arrs[0], arrs[1]
         if len(arrs) == 3:
             if acc is None:
@@ -94,6 +99,10 @@ def _sample_reference(f, times: np.ndarray, n: int):
             raise ShapeMismatchError(
                 f"reference stopped returning accelerations at t={t:g}: expected the same "
                 "number of outputs at every time")
+    for name, arr in (("positions", pos), ("velocities", vel), ("accelerations", acc)):
+        if arr is not None and not np.all(np.isfinite(arr)):
+            k = int(np.argwhere(~np.isfinite(arr))[0, 0])
+            as_float_array(f"reference({times[k]:g}) {name}", arr[k])  # raises NonFiniteError
     return pos, vel, acc
 
 
