@@ -83,14 +83,14 @@ def _pop(hk, hv, hf, size):
 
 # --------------------------------------------------------------------------- solver
 @njit(cache=True)
-def sap_sparse(n, m, indptr, indices, data, u, v, col4row, row4col, tree_rows):
+def sap_sparse(n, m, indptr, indices, data, u, v, col4row, row4col, stuck):
     """Shortest augmenting paths on a CSR graph (rows n <= columns m), in place.
 
     Preconditions: ``data[p] - u[i] - v[j] >= 0`` on every edge, matched edges
-    tight. Rows with ``col4row[i] == -1`` are augmented one by one. Returns
-    ``(row, size)``: the first row that could not be augmented (no full matching
-    in the graph; its alternating tree's rows are written to ``tree_rows[:size]``)
-    or ``(-1, 0)``.
+    tight. Rows with ``col4row[i] == -1`` are augmented one by one. A row that
+    cannot be augmented (Hall's condition fails on the graph) is skipped and the
+    rows of its alternating tree are flagged in ``stuck``; returns the number of
+    such rows (0: full matching found).
     """
     nnz = indptr[n]
     spc = np.full(m, _INF)
@@ -102,6 +102,7 @@ def sap_sparse(n, m, indptr, indices, data, u, v, col4row, row4col, tree_rows):
     hk = np.empty(nnz + 1, np.float64)
     hv = np.empty(nnz + 1, np.int64)
     hf = np.empty(nnz + 1, np.int8)
+    failures = 0
     for cur in range(n):
         if col4row[cur] >= 0:
             continue
@@ -144,8 +145,9 @@ def sap_sparse(n, m, indptr, indices, data, u, v, col4row, row4col, tree_rows):
                 for t in range(nsc):
                     in_sc[sc[t]] = False
                 for t in range(nsr):
-                    tree_rows[t] = sr[t]
-                return cur, nsr
+                    stuck[sr[t]] = True
+                failures += 1
+                break
             minval = d
             in_sc[j] = True
             sc[nsc] = j
@@ -154,6 +156,8 @@ def sap_sparse(n, m, indptr, indices, data, u, v, col4row, row4col, tree_rows):
                 sink = j
                 break
             i = row4col[j]
+        if sink < 0:
+            continue
         u[cur] += minval
         for t in range(1, nsr):
             i = sr[t]
@@ -174,7 +178,7 @@ def sap_sparse(n, m, indptr, indices, data, u, v, col4row, row4col, tree_rows):
             spc[touched[t]] = _INF
         for t in range(nsc):
             in_sc[sc[t]] = False
-    return -1, 0
+    return failures
 
 
 @njit(cache=True)
@@ -404,7 +408,7 @@ def _solve_loop(n, m, keys, edge_cost, violations, tol, max_rounds, stats):
     col4row = np.full(n, -1, np.int64)
     row4col = np.full(m, -1, np.int64)
     first = True
-    tree_rows = np.empty(n, np.int64)
+    stuck = np.zeros(n, np.bool_)
     for _ in range(max_rounds):
         keys, rows, cols, indptr = _csr(keys, m, n)
         data = edge_cost(rows, cols)
@@ -438,15 +442,17 @@ def _solve_loop(n, m, keys, edge_cost, violations, tol, max_rounds, stats):
             row4col[col4row[rel]] = -1
             col4row[rel] = -1
         _augmenting_row_reduction(n, indptr, cols, data, u, v, col4row, row4col, 2)
-        fail, size = sap_sparse(n, m, indptr, cols, data, u, v, col4row, row4col, tree_rows)
-        if fail >= 0:
+        stuck[:] = False
+        fail = sap_sparse(n, m, indptr, cols, data, u, v, col4row, row4col, stuck)
+        if fail > 0:
             # Hall's condition fails on the candidate graph: give the rows of the
-            # stuck alternating tree every column and go again (warm).
+            # stuck alternating trees every column and go again (warm).
             stats.violations.append(-1)
+            tr = np.nonzero(stuck)[0]
+            size = tr.size
             if size * m > 64 * n * 8:
-                stats.reason = f"no full matching in the candidate graph (row {fail})"
+                stats.reason = f"no full matching in the candidate graph ({fail} rows stuck)"
                 return None
-            tr = tree_rows[:size]
             keys = np.concatenate([keys, (np.repeat(tr, m) * m + np.tile(np.arange(m), size))])
             continue
         limit = max(64 * n, 1024)
@@ -466,7 +472,7 @@ def _tolerance(scale):
     return 1e-11 * (1.0 + scale)
 
 
-def solve_dense_sparse(cost, k=16, max_rounds=6, fallback=None):
+def solve_dense_sparse(cost, k=16, max_rounds=10, fallback=None):
     """Optimal assignment of a dense (n <= m) cost matrix via candidate graph + certificate.
 
     ``cost`` is float64, C-contiguous, NaN/-inf free (+inf = forbidden). Returns
@@ -502,7 +508,7 @@ def solve_dense_sparse(cost, k=16, max_rounds=6, fallback=None):
     return col4row, u, v, stats
 
 
-def solve_points_sparse(p, g, squared=False, k=16, max_rounds=6, fallback=None):
+def solve_points_sparse(p, g, squared=False, k=16, max_rounds=10, fallback=None):
     """Optimal assignment of points ``p`` (n, d) to points ``g`` (m, d), n <= m.
 
     Cost ``|p_i - g_j|`` (or squared). Candidate graph from k-d trees.
