@@ -325,10 +325,13 @@ def _warn_limits(speed, turn_rate, lim, times, check_turn: bool):
         excess = np.abs(turn_rate) - lim[2][None, :]
         if np.any(excess > 1e-12):
             k, i = np.unravel_index(np.argmax(excess), excess.shape)
+            frac = float(np.mean(excess > 1e-12))
             warnings.warn(
                 f"reference turn rate exceeds omega_max: vehicle {i} needs "
                 f"{abs(turn_rate[k, i]):.4g} rad/s at t={times[k]:.4g} s but omega_max="
-                f"{lim[2, i]:.4g} rad/s (margin {excess[k, i]:.4g} rad/s)",
+                f"{lim[2, i]:.4g} rad/s (margin {excess[k, i]:.4g} rad/s; {100 * frac:.3g}% of "
+                "vehicle-samples; isolated spikes are heading jumps of a piecewise-linear "
+                "reference, which no unicycle can follow exactly)",
                 ReferenceLimitWarning, stacklevel=3)
 
 
@@ -534,6 +537,17 @@ def _run_nmpc(f, ctrl: NMPC, model: Unicycle, x0, lim, times, pos, vel, dt, stat
     return states, controls, raw
 
 
+def _planar(f):
+    """Embed a 1-D reference (positions (N, 1)) in the plane as (x, 0)."""
+
+    def g(t):
+        out = f(t)
+        return tuple(np.column_stack([np.asarray(a, dtype=float).reshape(-1),
+                                      np.zeros(np.size(a))]) for a in out)
+
+    return g
+
+
 def _default_t_end(reference):
     for name in ("t", "times", "time"):
         arr = getattr(reference, name, None)
@@ -559,6 +573,8 @@ def track_kinematic(reference, model: Unicycle | None = None, controller=None, *
     positions at ``t0`` shifted by ``offset`` (m), heading along the reference
     velocity (along +x where it is zero), and ``t_end`` is the reference's last
     time (``reference.t[-1]``, ``reference.times[-1]`` or ``reference.t_end``).
+    A 1-D reference (positions of shape ``(N, 1)``, e.g. [P] Fig 7) is embedded
+    in the plane as ``(x, 0)``.
 
     Returns
     -------
@@ -578,6 +594,8 @@ def track_kinematic(reference, model: Unicycle | None = None, controller=None, *
     f = _as_reference_callable(reference)
     if t_end is None:
         t_end = _default_t_end(reference)
+    if np.ndim(f(float(t0))[0]) == 2 and np.shape(f(float(t0))[0])[1] == 1:
+        f = _planar(f)
     if initial_states is None:
         off = as_float_array("offset", offset)
         if off.shape not in ((2,),) and off.ndim != 2:

@@ -272,3 +272,36 @@ def test_plots_and_gif(tmp_path):
     path = res.save_gif(tmp_path / "chase.gif", fps=5, duration=2.0)
     with Image.open(path) as im:
         assert im.format == "GIF" and im.n_frames == 10
+
+
+def test_one_dimensional_reference_is_embedded_in_the_plane():
+    # 1-D kinematic references ([P] Fig 7 style) move along the x axis
+    ref = lambda t: (np.array([[1.0 + 0.5 * t], [3.0 + 0.5 * t]]),  # noqa: E731
+                     np.array([[0.5], [0.5]]))
+    res = track_kinematic(ref, Unicycle(s_max=1.0), Kanayama(), t_end=4.0)
+    np.testing.assert_allclose(res.reference_positions[-1], [[3.0, 0.0], [5.0, 0.0]])
+    np.testing.assert_allclose(res.error, 0.0, atol=1e-12)  # started on it, straight line
+    with pytest.raises(ShapeMismatchError, match=r"positions of shape \(2, 1\)"):
+        track(ref, np.zeros((2, 3)), t_end=1.0)
+
+
+def test_with_the_kinematic_engine():
+    # the two layers end to end: a moving diamond from optform.simulate, tracked by unicycles
+    import optform
+    from optform.comm import CommonPeriod
+    from optform.formation import Formation, Sawtooth, diamond
+    from optform.graphs import named
+
+    sc = optform.Scenario(topology=named("ring", 4),
+                          formation=Formation(diamond(1.5), Sawtooth(0.3, 1.0, 10.0)),
+                          initial=[[-1.0, -0.5], [-0.5, -1.5], [0.0, 0.5], [0.5, -0.5]],
+                          gain=0.5, communication=CommonPeriod(0.2), horizon=30.0)
+    kin = optform.simulate(sc, progress=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ReferenceLimitWarning)
+        res = track_kinematic(kin, Unicycle(s_max=1.5, omega_max=2.0), HandPosition(0.1, 2.0))
+    assert res.t[-1] == pytest.approx(kin.t[-1])
+    np.testing.assert_allclose(res.reference_positions[-1], kin.positions_at(kin.t[-1]))
+    assert res.limits_respected
+    fe = res.formation_error(lambda t: sc.formation.positions(t))
+    assert fe[-1] < 0.1 * fe[0]
