@@ -20,6 +20,8 @@ plot_trajectories, plot_tracking_error, save_animation
     The plots as functions.
 ReferenceLimitWarning
     The reference is faster (or turns faster) than the vehicle limits allow.
+track_from_dict, model_from_dict, controller_from_dict, CONTROLLERS
+    The vehicle layer from a scenario's ``[vehicles]`` table.
 
 Example
 -------
@@ -36,9 +38,11 @@ Example
 from ._controllers import NMPC, HandPosition, Kanayama, NMPCWeights
 from ._pipeline import ReferenceLimitWarning, TrackingResult, track, track_kinematic
 from ._plots import plot_tracking_error, plot_trajectories, save_animation
+from ._spec import CONTROLLERS, controller_from_dict, model_from_dict, track_from_dict
 from ._unicycle import Unicycle
 
 __all__ = [
+    "CONTROLLERS",
     "HandPosition",
     "Kanayama",
     "NMPC",
@@ -46,9 +50,12 @@ __all__ = [
     "ReferenceLimitWarning",
     "TrackingResult",
     "Unicycle",
+    "controller_from_dict",
+    "model_from_dict",
     "plot_tracking_error",
     "plot_trajectories",
     "save_animation",
     "track",
+    "track_from_dict",
     "track_kinematic",
 ]
