@@ -89,9 +89,11 @@ def test_clarabel_returns_face_centre_that_is_rounded():
     assert sorted(col.tolist()) == [0, 1, 2]
 
 
-def test_lp_is_dpp_and_resolves_with_new_cost():
+@pytest.mark.parametrize("solver,resolve", [("HIGHS", "highspy"), ("HIGHS", "cvxpy"),
+                                            ("CLARABEL", "cvxpy")])
+def test_lp_is_dpp_and_resolves_with_new_cost(solver, resolve):
     rng = np.random.default_rng(0)
-    lp = AssignmentLP(6, 6, solver="HIGHS")
+    lp = AssignmentLP(6, 6, solver=solver, resolve=resolve)
     assert lp.problem.is_dpp()
     for _ in range(5):
         c = rng.random((6, 6))
@@ -100,6 +102,18 @@ def test_lp_is_dpp_and_resolves_with_new_cost():
         assert c[np.arange(6), col].sum() == pytest.approx(c[r0, c0].sum(), abs=1e-9)
     assert lp.solves == 5
     assert set(lp.timings) >= {"build", "compile", "solver", "round", "total"}
+
+
+def test_lp_highspy_resolve_rectangular_and_bad_resolve():
+    rng = np.random.default_rng(1)
+    lp = AssignmentLP(4, 7, solver="HIGHS", resolve="highspy")
+    for _ in range(4):
+        c = rng.integers(0, 3, (4, 7)).astype(float)
+        _, col = lp.solve(c)
+        r0, c0 = scipy_lsa(c)
+        assert c[np.arange(4), col].sum() == c[r0, c0].sum()
+    with pytest.raises(UnknownNameError, match="resolve='highspy' is not known"):
+        AssignmentLP(3, 3, solver="CLARABEL", resolve="highspy")
 
 
 @pytest.mark.parametrize("shape", [(0, 0), (0, 3), (3, 0)])
