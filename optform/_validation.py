@@ -33,6 +33,8 @@ __all__ = [
 
 def describe(value, limit: int = 60) -> str:
     """Short ``repr`` of a value, with its type for non-obvious values."""
+    if isinstance(value, np.generic):
+        value = value.item()
     text = repr(value)
     if len(text) > limit:
         text = text[: limit - 3] + "..."
@@ -125,7 +127,7 @@ def as_float_array(name: str, value, *, ndim: int | tuple[int, ...] | None = Non
         if bad.any():
             idx = tuple(int(i) for i in np.argwhere(bad)[0])
             raise NonFiniteError(
-                f"{name} contains a non-finite value {arr[idx]!r} at index {idx}: "
+                f"{name} contains a non-finite value {float(arr[idx])!r} at index {idx}: "
                 "expected finite numbers"
             )
     return arr

@@ -1,0 +1,105 @@
+"""Trajectories, formation error, surfacing timeline and Lyapunov plots."""
+
+from __future__ import annotations
+
+import os
+
+import matplotlib
+
+if not os.environ.get("DISPLAY") and matplotlib.get_backend().lower() not in ("agg", "pdf", "svg"):
+    matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .._validation import check_choice  # noqa: E402
+
+__all__ = ["plot_result", "plot_trajectories", "plot_error", "plot_timeline", "plot_lyapunov"]
+
+
+def _axes(ax):
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 4))
+    return ax
+
+
+def plot_trajectories(result, ax=None, axis: int = 0, marks: bool = True, title=None):
+    """Positions against time (1-D, or one ``axis``) with the desired positions dashed
+    and asterisks at surfacings ([P] Figs 1, 7, 11); for 2-D results with
+    ``axis=None``, the paths in the plane."""
+    ax = _axes(ax)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    if result.dim >= 2 and axis is None:
+        for i in range(result.n):
+            c = colors[i % len(colors)]
+            ax.plot(result.positions[:, i, 0], result.positions[:, i, 1], color=c, lw=1.2)
+            ax.plot(result.references[:, i, 0], result.references[:, i, 1], "--", color=c,
+                    lw=0.8, alpha=0.7)
+            ax.plot(*result.positions[-1, i, :2], "o", color=c)
+        ax.set_xlabel("x")
+        ax.set_ylabel("y")
+        ax.set_aspect("equal", adjustable="datalim")
+    else:
+        axis = 0 if axis is None else axis
+        for i in range(result.n):
+            c = colors[i % len(colors)]
+            ax.plot(result.t, result.positions[:, i, axis], color=c, lw=1.2, label=f"vehicle {i + 1}")
+            ax.plot(result.t, result.references[:, i, axis], "--", color=c, lw=0.8, alpha=0.7)
+            if marks and len(result.events) and len(result.events) <= 5000:
+                ev = result.events
+                sel = (ev.vehicle == i) & ~np.isnan(ev.interval)
+                ax.plot(ev.time[sel], ev.position[sel, axis], "*", color=c, ms=5)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("position" if result.dim == 1 else f"position (axis {axis})")
+        if result.n <= 8:
+            ax.legend(fontsize=7, loc="best")
+    ax.set_title(title or result.scenario.get("name", ""))
+    return ax
+
+
+def plot_error(result, ax=None, log: bool = True, turn_times=None, label=None):
+    """Formation error ``|x - x_f|`` against time, optional turn instants marked."""
+    ax = _axes(ax)
+    err = result.formation_error()
+    ax.plot(result.t, err, label=label or result.scenario.get("name", ""))
+    if log and np.all(err[err > 0] > 0) and np.any(err > 0):
+        ax.set_yscale("log")
+    for tt in turn_times if turn_times is not None else ():
+        ax.axvline(tt, color="0.6", lw=0.6, ls=":")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("formation error |x - x_f|")
+    return ax
+
+
+def plot_timeline(result, ax=None):
+    """Surfacing timeline: one row per vehicle, a tick at each surfacing ([P] Fig 2)."""
+    ax = _axes(ax)
+    ev = result.events
+    for i in range(result.n):
+        sel = ev.vehicle == i
+        ax.plot(ev.time[sel], np.full(sel.sum(), i + 1), "|", ms=10, mew=1.5)
+    ax.set_yticks(range(1, result.n + 1))
+    ax.set_ylabel("vehicle")
+    ax.set_xlabel("time [s]")
+    ax.set_ylim(0.5, result.n + 0.5)
+    return ax
+
+
+def plot_lyapunov(result, ax=None):
+    """The law's sound Lyapunov function ``V(t)`` at the samples."""
+    ax = _axes(ax)
+    if result.lyapunov is not None:
+        ax.semilogy(result.t, np.maximum(result.lyapunov, 1e-300))
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("V")
+    return ax
+
+
+_KINDS = {"trajectories": plot_trajectories, "error": plot_error, "timeline": plot_timeline,
+          "lyapunov": plot_lyapunov}
+
+
+def plot_result(result, kind: str = "trajectories", ax=None, **kwargs):
+    """Dispatch to the plot of ``kind`` (one of trajectories, error, timeline, lyapunov)."""
+    check_choice("kind", kind, tuple(_KINDS))
+    return _KINDS[kind](result, ax=ax, **kwargs)

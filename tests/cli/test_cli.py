@@ -1,0 +1,50 @@
+"""The command line: run, study, demo (smoke tests against files they write)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from optform.cli import main, study_names
+
+
+def test_run_writes_result_and_json(tmp_path, capsys):
+    toml = tmp_path / "s.toml"
+    toml.write_text('name = "t"\nhorizon = 3.0\n[topology]\nname = "ring"\nn = 4\n'
+                    '[formation]\noffsets = [0, 1, 2, 3]\n[initial]\nrandom = {low = -1, high = 1}\n'
+                    '[communication]\nmodel = "individual"\nperiods = [0.3, 0.4, 0.5, 0.6]\n')
+    assert main(["run", str(toml), "--json", "--out", str(tmp_path)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["summary"]["surfacings"] > 0
+    assert (tmp_path / "t.npz").exists() and (tmp_path / "t.png").exists()
+
+
+def test_run_bad_file_is_a_clear_error(tmp_path, capsys):
+    toml = tmp_path / "bad.toml"
+    toml.write_text('[topology]\nname = "ring"\nn = 4\n[formation]\noffsets = [0, 1, 2, 3]\n'
+                    'colour = "red"\n[initial]\npositions = [0, 0, 0, 0]\n')
+    assert main(["run", str(toml)]) == 2
+    assert "formation.colour is not a known key" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["fig01_common_period", "fig02_surfacing_timeline",
+                                  "fig07_kinematic"])
+def test_foundation_studies_write_png_and_json(tmp_path, name):
+    assert name in study_names()
+    assert main(["study", name, "--quick", "--out", str(tmp_path)]) == 0
+    numbers = json.loads((tmp_path / f"{name}.json").read_text())
+    assert (tmp_path / f"{name}.png").stat().st_size > 1000
+    assert "agreement" in numbers
+
+
+def test_unknown_study(capsys):
+    assert main(["study", "fig99"]) == 2
+    assert "fig99" in capsys.readouterr().err
+
+
+def test_console_script_demo(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "optform.cli", "demo", "--quick", "--json",
+                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)
