@@ -388,28 +388,44 @@ class Design:
 
     # -------------------------------------------------------------- validation
     def _check_names(self):
-        """Every parameter must name a key the scenario reader knows."""
+        """Every parameter must name a key the scenario reader knows.
+
+        The base with every parameter set to a first value is read by
+        :meth:`optform.Scenario.from_dict`; an unknown-key error that names a
+        parameter becomes an error naming that parameter. Invalid *values* are
+        left to the cases (recorded as failed rows), since they may depend on the
+        combination and the seed.
+        """
         from ..sim import Scenario
 
+        absent = []
         for p in self.parameters:
             try:
                 get_path(self.base, p.path)
-                continue  # present in the base: its name exists
             except KeyError:
-                pass
-            trial = copy.deepcopy(self.base)
-            value = p.values[0] if not p.is_range else p.from_unit(0.5)
-            set_path(trial, p.path, value)
-            try:
-                Scenario.from_dict(trial, source="design")
-            except ScenarioError as exc:
-                last = p.path.split(".")[-1]
-                msg = str(exc)
-                if last in msg and ("not a known key" in msg or "not a parameter" in msg):
+                absent.append(p)
+        if not absent:
+            return
+        trial = copy.deepcopy(self.base)
+        for p in self.parameters:
+            set_path(trial, p.path, copy.deepcopy(p.values[0] if not p.is_range
+                                                  else p.from_unit(0.5)))
+        try:
+            Scenario.from_dict(trial, source="design")
+        except ScenarioError as exc:
+            msg = str(exc)
+            if "not a known key" not in msg and "not a parameter" not in msg:
+                return
+            for p in absent:
+                if p.path in msg:
                     raise ScenarioError(
-                        f"parameter {p.path!r} does not exist in the scenario: {exc}") from None
-            except OptformError:
-                pass  # the name exists; this value may be invalid for this base
+                        f"parameter {p.path!r} does not exist in the scenario: {msg}") from None
+            for p in absent:
+                if p.path.split(".")[-1] in msg:
+                    raise ScenarioError(
+                        f"parameter {p.path!r} does not exist in the scenario: {msg}") from None
+        except OptformError:
+            pass  # the names exist; this value may be invalid for this base
 
     # -------------------------------------------------------------- cases
     def points(self) -> list[dict]:

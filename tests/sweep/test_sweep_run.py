@@ -1,0 +1,218 @@
+"""run(), the store and the local executors: results, reruns, exports, bad input."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sqlite3
+
+import numpy as np
+import pytest
+from _sweep_helpers import base_scenario
+
+import optform
+from optform.errors import InvalidParameterError
+from optform.sweep import (
+    Dask,
+    Design,
+    Processes,
+    ResultStore,
+    Serial,
+    auto_batch,
+    executor_from_name,
+    run,
+)
+
+PERIODS = [0.3, 0.45, 0.7]
+HORIZON = 5.0
+
+
+def _design(**kw):
+    args = {"base": base_scenario(horizon=HORIZON),
+            "parameters": {"communication.period": PERIODS}, "seeds": 2, "name": "t"}
+    return Design(**(args | kw))
+
+
+def test_rows_match_the_closed_form_surfacing_count(tmp_path):
+    # a common period tau over horizon H surfaces each of the N vehicles floor(H / tau)
+    # times after the t = 0 deployment (SPEC 3, zero-order hold, Fig. 1)
+    s = run(_design(), tmp_path / "a.sqlite", progress=False)
+    assert (s.total, s.ran, s.ok, s.failed, s.skipped) == (6, 6, 6, 0, 0)
+    with ResultStore(tmp_path / "a.sqlite") as st:
+        recs = st.records()
+    assert len(recs) == 6
+    for r in recs:
+        tau = r["communication.period"]
+        assert r["surfacings"] == 4 * math.floor(HORIZON / tau)
+        assert r["status"] == "ok" and r["sweep"] == "t"
+
+
+def test_stored_stats_equal_a_direct_simulation(tmp_path):
+    d = _design()
+    run(d, tmp_path / "a.sqlite", progress=False)
+    with ResultStore(tmp_path / "a.sqlite") as st:
+        rows = {r["key"]: r for r in st.rows()}
+    for case in d.cases()[:3]:
+        direct = optform.simulate(optform.Scenario.from_dict(case.scenario), progress=False)
+        stored = rows[case.key]["stats"]
+        assert stored["surfacings"] == direct.stats["surfacings"]
+        assert stored["final_error"] == pytest.approx(direct.stats["final_error"], rel=1e-12)
+        assert rows[case.key]["scenario"] == case.scenario
+
+
+def test_rerun_skips_finished_and_retry_failed_replaces(tmp_path):
+    db = tmp_path / "a.sqlite"
+    d = _design(parameters={"communication.period": [0.3, -1.0]})
+    first = run(d, db, progress=False)
+    assert (first.ok, first.failed) == (2, 2)
+    again = run(d, db, progress=False)
+    assert (again.ran, again.skipped) == (0, 4)
+    retry = run(d, db, retry_failed=True, progress=False)
+    assert (retry.ran, retry.failed, retry.written) == (2, 2, 2)
+    with ResultStore(db) as st:
+        failed = st.rows(status="failed")
+        assert {r["attempts"] for r in failed} == {2}
+        assert st.counts() == {"ok": 2, "failed": 2}
+
+
+def test_processes_and_serial_agree(tmp_path):
+    d = _design(seeds=3)
+    run(d, tmp_path / "s.sqlite", executor="serial", progress=False)
+    s = run(d, tmp_path / "p.sqlite", executor="processes", workers=2, batch=2,
+            progress=False)
+    assert (s.ok, s.workers, s.batch, s.executor) == (9, 2, 2, "processes")
+    with ResultStore(tmp_path / "s.sqlite") as a, ResultStore(tmp_path / "p.sqlite") as b:
+        ra = {r["key"]: r["stats"] for r in a.rows()}
+        rb = {r["key"]: r["stats"] for r in b.rows()}
+        workers = {r["worker"] for r in b.rows()}
+    assert ra.keys() == rb.keys()
+    for k in ra:
+        assert ra[k]["surfacings"] == rb[k]["surfacings"]
+        assert ra[k]["final_error"] == rb[k]["final_error"]
+    assert len(workers) >= 1 and all(":" in w for w in workers)
+
+
+def test_save_results_writes_loadable_files(tmp_path):
+    d = _design(save_results=True, seeds=1)
+    run(d, tmp_path / "a.sqlite", progress=False)
+    with ResultStore(tmp_path / "a.sqlite") as st:
+        recs = st.records()
+    for r in recs:
+        res = optform.Result.load(r["result_path"])
+        assert res.stats["surfacings"] == r["surfacings"]
+
+
+def test_progress_line_has_rate_and_time_left(tmp_path, capsys):
+    run(_design(), tmp_path / "a.sqlite", progress=True)
+    err = capsys.readouterr().err
+    assert "[sweep t] 6/6 cases (0 failed)" in err
+    assert "cases/s" in err and "left" in err
+
+
+# ------------------------------------------------------------------ store
+def test_store_keeps_ok_rows_and_replaces_failed(tmp_path):
+    with ResultStore(tmp_path / "s.sqlite") as st:
+        base = {"sweep": "x", "seed": 0, "params": {}, "scenario": {}}
+        assert st.record(base | {"key": "a", "status": "failed", "error": "E"})
+        assert st.record(base | {"key": "a", "status": "ok", "stats": {"v": 1}})
+        assert not st.record(base | {"key": "a", "status": "failed", "error": "late"})
+        assert not st.record(base | {"key": "a", "status": "ok", "stats": {"v": 2}})
+        (row,) = st.rows()
+        assert (row["status"], row["stats"], row["attempts"]) == ("ok", {"v": 1}, 2)
+        assert st.integrity_check() == "ok"
+        with pytest.raises(InvalidParameterError, match="status='done' is invalid"):
+            st.record(base | {"key": "b", "status": "done"})
+
+
+def test_store_is_in_wal_mode(tmp_path):
+    ResultStore(tmp_path / "s.sqlite").close()
+    con = sqlite3.connect(tmp_path / "s.sqlite")
+    assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    con.close()
+
+
+def test_csv_and_table_exports(tmp_path):
+    d = _design(parameters={"communication.period": [0.3, -1.0]})
+    run(d, tmp_path / "a.sqlite", progress=False)
+    with ResultStore(tmp_path / "a.sqlite") as st:
+        recs = st.records()
+        table = st.table()
+        path = st.to_csv(tmp_path / "out" / "a.csv")
+        frame = st.to_pandas()
+    assert len({len(v) for v in table.values()}) == 1  # rectangular
+    assert table["key"] == [r["key"] for r in recs]
+    with path.open() as fh:
+        back = list(csv.DictReader(fh))
+    assert [r["key"] for r in back] == [r["key"] for r in recs]
+    for r, b in zip(recs, back, strict=True):
+        assert b["status"] == r["status"]
+        if r["status"] == "ok":
+            assert int(b["surfacings"]) == r["surfacings"]
+            assert float(b["final_error"]) == r["final_error"]
+        else:
+            assert b["surfacings"] == "" and "period=-1.0" in b["error"]
+    assert frame.shape == (4, len(table))
+    assert np.isnan(frame.loc[frame.status == "failed", "final_error"].astype(float)).all()
+
+
+def test_failed_rows_keep_the_traceback(tmp_path):
+    run(_design(parameters={"communication.period": [0.3, -1.0]}), tmp_path / "a.sqlite",
+        progress=False)
+    with ResultStore(tmp_path / "a.sqlite") as st:
+        failed = st.rows(status="failed")
+    assert len(failed) == 2
+    for r in failed:
+        assert r["error"].startswith("ScenarioError:") and "period=-1.0" in r["error"]
+        assert "Traceback (most recent call last)" in r["traceback"]
+        assert r["stats"] is None
+
+
+def test_design_is_recorded_in_meta(tmp_path):
+    d = _design()
+    run(d, tmp_path / "a.sqlite", progress=False)
+    with ResultStore(tmp_path / "a.sqlite") as st:
+        meta = st.get_meta("design:t")
+    assert {c.key for c in Design.from_dict(meta).cases()} == {c.key for c in d.cases()}
+    assert json.dumps(meta)
+
+
+def test_auto_batch():
+    assert auto_batch(200, 2) == 13  # ceil(200 / 16)
+    assert auto_batch(5, 2) == 1
+    assert auto_batch(10**6, 2) == 64
+    assert auto_batch(0, 2) == 1
+
+
+# ------------------------------------------------------------------ bad input
+@pytest.mark.parametrize("kwargs, match", [
+    ({"executor": "threads"}, "executor='threads' is not known"),
+    ({"executor": "processes", "workers": 0}, "workers=0 is invalid"),
+    ({"executor": "serial", "scheduler": "tcp://x:1"}, "needs executor='dask'"),
+    ({"batch": 0}, "batch=0 is invalid"),
+    ({"batch": 2.5}, "batch=2.5 is invalid"),
+    ({"executor": Serial(), "workers": 2}, "go into the executor object"),
+])
+def test_bad_run_arguments(tmp_path, kwargs, match):
+    with pytest.raises(InvalidParameterError, match=match):
+        run(_design(), tmp_path / "a.sqlite", progress=False, **kwargs)
+
+
+def test_bad_design_and_db_arguments(tmp_path):
+    with pytest.raises(InvalidParameterError, match="design=3 is invalid"):
+        run(3, tmp_path / "a.sqlite")
+    with pytest.raises(InvalidParameterError, match="is a folder"):
+        run(_design(), tmp_path)
+
+
+@pytest.mark.parametrize("factory, match", [
+    (lambda: Processes(workers=-1), "workers=-1 is invalid"),
+    (lambda: Processes(start_method="teleport"), "start_method='teleport' is not available"),
+    (lambda: Processes(max_attempts=0), "max_attempts=0 is invalid"),
+    (lambda: Dask(timeout=0), "timeout=0 is invalid"),
+    (lambda: Dask(scheduler=""), "scheduler='' is invalid"),
+    (lambda: executor_from_name(None), "executor=None is not known"),
+])
+def test_bad_executor_arguments(factory, match):
+    with pytest.raises(InvalidParameterError, match=match):
+        factory()
