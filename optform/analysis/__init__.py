@@ -1,0 +1,22 @@
+"""Stability margins, monodromy tests and Lyapunov certificates (SPEC 7).
+
+* :func:`margins`: ``lambda_2``, ``lambda_max``, convergence rate, the exact common
+  sampling period ``tau*`` and uniform-delay margin ``d*`` of a law on a topology,
+  optionally checked by simulation on both sides (``check=True``).
+* :func:`periods_stability`, :func:`monodromy`, :func:`max_stable_gain`: individual
+  surfacing periods (exact hyperperiod monodromy test where periods are
+  commensurate, the sufficient ``tau_i < 1/(K M_ii)`` otherwise).
+* :func:`lyapunov_certificate` (python-control ``lyap``/``dlyap``),
+  :func:`sdp_decay_rate` (cvxpy + CLARABEL), :func:`symbolic_lyapunov` and
+  :func:`sphere_extremum` (CasADi ``nlpsol``).
+"""
+
+from ._check import MarginCheck, SideCheck
+from ._closed_loop import ClosedLoop, closed_loop
+from ._delay import simulate_delay
+from ._margins import Margins, delay_limit, margins, sampling_period_limit
+
+__all__ = [
+    "margins", "Margins", "MarginCheck", "SideCheck", "ClosedLoop", "closed_loop",
+    "sampling_period_limit", "delay_limit", "simulate_delay",
+]

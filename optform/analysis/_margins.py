@@ -1,0 +1,260 @@
+"""Spectral stability margins of a formation law on a topology (SPEC 7).
+
+For ``e' = -K M e`` with (nonzero) eigenvalues ``lambda = |lambda| e^{i phi}``,
+``Re lambda > 0``, the margins follow mode by mode (``M`` is triangularised by
+its Schur form, so they are exact for any ``M``, normal or not, diagonalisable
+or not):
+
+* common sampling period (zero-order hold, ``e_{k+1} = (I - tau K M) e_k``):
+  ``|1 - tau K lambda| < 1``  <=>  ``tau < 2 Re(lambda) / (K |lambda|^2)``, so
+  ``tau* = min_lambda 2 Re(lambda) / (K |lambda|^2)``; ``= 2 / (K lambda_max)`` for
+  real spectra;
+* uniform delay ``e'(t) = -K M e(t - d)``: the mode ``z' = -K lambda z(t - d)`` first
+  has a root on the imaginary axis at ``d = (pi/2 - |phi|) / (K |lambda|)``, so
+  ``d* = min_lambda (pi/2 - |arg lambda|) / (K |lambda|)``; ``= pi / (2 K lambda_max)``
+  for real spectra;
+* continuous convergence rate of the slowest mode: ``K min Re(lambda)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .._validation import check_choice, check_positive
+from ..graphs import algebraic_connectivity
+from ._closed_loop import ClosedLoop, closed_loop
+
+__all__ = ["Margins", "margins", "sampling_period_limit", "delay_limit"]
+
+
+def sampling_period_limit(eigenvalues, gain: float) -> float:
+    """``tau* = min 2 Re(lambda) / (K |lambda|^2)`` over the given (nonzero) eigenvalues.
+
+    Parameters
+    ----------
+    eigenvalues : array_like of complex
+        Nonzero eigenvalues of ``M`` (the zero consensus mode removed).
+    gain : float
+        ``K > 0``.
+
+    Returns
+    -------
+    float
+        The supremum of common periods ``tau`` with ``|1 - tau K lambda| < 1`` for every
+        eigenvalue; ``0.0`` if some ``Re(lambda) <= 0`` (unstable even continuously).
+
+    Examples
+    --------
+    >>> sampling_period_limit([1.0, 4.0], gain=0.5)   # 2 / (0.5 * 4)
+    1.0
+    """
+    w = np.asarray(eigenvalues, dtype=complex)
+    if w.size == 0:
+        return float("inf")
+    if np.any(w.real <= 0):
+        return 0.0
+    return float(np.min(2 * w.real / (gain * np.abs(w) ** 2)))
+
+
+def delay_limit(eigenvalues, gain: float) -> float:
+    """``d* = min (pi/2 - |arg lambda|) / (K |lambda|)``: the uniform-delay margin.
+
+    Examples
+    --------
+    >>> round(delay_limit([2.0], gain=1.0), 6)   # pi / 4
+    0.785398
+    """
+    w = np.asarray(eigenvalues, dtype=complex)
+    if w.size == 0:
+        return float("inf")
+    if np.any(w.real <= 0):
+        return 0.0
+    return float(np.min((np.pi / 2 - np.abs(np.angle(w))) / (gain * np.abs(w))))
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Stability margins of ``e' = -K M e`` (one law on one topology).
+
+    Attributes
+    ----------
+    law : str
+    gain : float
+        ``K``.
+    n : int
+    directed : bool
+    real_spectrum : bool
+        ``M`` is similar to a symmetric matrix (undirected graph; weighted law with
+        ``c > 0``): the closed forms ``2/(K lambda_max)``, ``pi/(2 K lambda_max)`` hold.
+    normal : bool
+        ``M`` is normal, so ``|e(t)|`` never exceeds its spectral bound (transient gain 1).
+    unpinned : bool
+        Zero pinning: the zero eigenvalue (consensus, or a scaled formation for the
+        weighted law) is excluded from every margin.
+    lambda_2 : float
+        Algebraic connectivity of the graph Laplacian ``L`` ([P] 2.1; smallest nonzero
+        real part for digraphs).
+    lambda_min : float
+        Smallest real part of the nonzero spectrum of ``M`` (``L + A0``, ``P + A0``, ...).
+    lambda_max : float
+        Largest modulus of the spectrum of ``M``.
+    convergence_rate : float
+        ``K lambda_min``: asymptotic exponential rate (1/s) of ``|e|`` in continuous time.
+    max_sampling_period : float
+        ``tau*`` (s): a common zero-order-hold period is stable iff ``tau < tau*``.
+    delay_margin : float
+        ``d*`` (s): a uniform delay is stable iff ``d < d*``.
+    condition_number : float or None
+        ``kappa(R)`` for the laws that use ``R = diag(c)`` (worst axis), else None.
+    notes : tuple of str
+        What each number assumes.
+    check : object or None
+        The simulation check (``check=True``): a :class:`MarginCheck`.
+    """
+
+    law: str
+    gain: float
+    n: int
+    directed: bool
+    real_spectrum: bool
+    normal: bool
+    unpinned: bool
+    lambda_2: float
+    lambda_min: float
+    lambda_max: float
+    convergence_rate: float
+    max_sampling_period: float
+    delay_margin: float
+    condition_number: float | None
+    notes: tuple = field(default=())
+    check: object = field(default=None, repr=False)
+
+    def as_dict(self) -> dict:
+        """Plain-Python dictionary (JSON-ready; the check as a nested dictionary)."""
+        d = asdict(self) if self.check is None else {
+            k: getattr(self, k) for k in self.__dataclass_fields__}
+        d["notes"] = list(self.notes)
+        if self.check is not None:
+            d["check"] = self.check.as_dict()
+        return d
+
+
+def _spectrum(loop: ClosedLoop, method: str):
+    """Per-axis (lambda_min, lambda_max, tau*, d*) reduced to the worst axis."""
+    lmin, lmax, taus, delays = np.inf, 0.0, np.inf, np.inf
+    for axis in range(loop.axes):
+        if loop.symmetric_form(axis) is not None:
+            lo, hi = loop.extremes(axis, method)
+            w = np.array([lo, hi])
+        else:
+            w = loop.eigenvalues(axis)
+            lo, hi = float(np.min(w.real)), float(np.max(np.abs(w)))
+        lmin, lmax = min(lmin, lo), max(lmax, hi)
+        taus = min(taus, sampling_period_limit(w, 1.0))
+        delays = min(delays, delay_limit(w, 1.0))
+    return lmin, lmax, taus, delays
+
+
+def margins(topology, gain=1.0, pinning=None, law="displacement", formation=None,
+            check=False, method="auto", rng=None) -> Margins:
+    """Stability margins of a formation law on a topology ([P] 2.1, 4.2; SPEC 7).
+
+    Parameters
+    ----------
+    topology : Topology
+    gain : float
+        ``K > 0`` ([P] eq 21).
+    pinning : float or (N,) array_like, optional
+        ``a0``; default ones (displacement, transformed) or zeros (weighted). With
+        all zeros the zero eigenvalue is excluded from the margins.
+    law : {"displacement", "transformed", "weighted"}
+    formation : Formation or (N,) / (N, d) array_like, optional
+        Needed by the laws that use ``c = x_f / |x_f|``.
+    check : bool
+        Simulate at 0.98x and 1.02x of ``tau*`` (engine, :func:`optform.simulate`) and
+        of ``d*`` (method-of-steps integrator) and record whether the simulation agrees
+        (:class:`MarginCheck`; a disagreement also warns).
+    method : {"auto", "dense", "sparse"}
+        Eigensolver for real spectra: dense ``eigh`` or ARPACK shift-invert
+        (``auto``: sparse above 1500 vehicles). Complex spectra are always dense.
+    rng : Generator, int or None
+        Initial conditions of the check.
+
+    Returns
+    -------
+    Margins
+
+    Raises
+    ------
+    InvalidParameterError
+        ``gain`` not a positive finite number.
+    ShapeMismatchError
+        ``pinning`` or ``formation`` of the wrong length.
+    DisconnectedGraphError
+        No directed spanning tree (or a component without a pinned vehicle).
+    SingularFormationError
+        A zero formation coordinate under ``law="transformed"``.
+
+    Examples
+    --------
+    Ring of 4 with pinning ones: ``eig(L + I) = {1, 3, 3, 5}``, so
+    ``tau* = 2 / (K 5)`` and ``d* = pi / (2 K 5)``:
+
+    >>> from optform.graphs import ring
+    >>> m = margins(ring(4), gain=0.5)
+    >>> round(m.lambda_max, 12), round(m.max_sampling_period, 12)
+    (5.0, 0.8)
+    >>> round(m.delay_margin, 6), m.convergence_rate
+    (0.628319, 0.5)
+    """
+    gain = check_positive("gain", gain)
+    check_choice("method", method, ("auto", "dense", "sparse"))
+    loop = closed_loop(topology, law, formation, pinning)
+    lmin, lmax, taus, delays = _spectrum(loop, method)
+    lam2 = algebraic_connectivity(topology, method=method)
+    real = loop.symmetric
+    normal = loop.normal
+    notes = []
+    kind = "directed" if topology.directed else "undirected"
+    notes.append(
+        f"{kind} graph; closed loop e' = -K M e with M = "
+        + {"displacement": "L + A0", "transformed": "P + A0 = R (L + A0) R^-1",
+           "weighted": "H + A0 = L_w R^-1 + A0"}[loop.law])
+    if loop.unpinned:
+        notes.append("zero pinning: the zero eigenvalue (" + (
+            "scaled formation x -> c sum(x0)/sum(c)" if loop.law == "weighted" else "consensus")
+            + ") is excluded; the margins are for the error relative to it")
+    if real:
+        notes.append("real spectrum: tau* = 2/(K lambda_max), d* = pi/(2 K lambda_max) exactly")
+    else:
+        notes.append("complex spectrum: tau* = min 2 Re(l)/(K |l|^2), "
+                     "d* = min (pi/2 - |arg l|)/(K |l|) over eigenvalues l (exact, dense)")
+    if normal:
+        notes.append("normal closed loop: |e(t)| <= |e(0)| exp(-rate t), no transient growth")
+    else:
+        extra = (f"; transient gain up to kappa(R) = {loop.condition_number:.3g}"
+                 if loop.condition_number is not None else "")
+        notes.append("non-normal closed loop: the rate is asymptotic, |e| can grow "
+                     "transiently" + extra)
+    if topology.directed and not loop.unpinned:
+        notes.append("directed graph: stability needs every vehicle reached by a pinned one "
+                     "(checked); lambda_2 is the smallest nonzero Re eig of L")
+    notes.append("lambda_2 is the graph's algebraic connectivity; lambda_min, lambda_max and "
+                 "the margins are of M (with pinning)")
+    result = Margins(
+        law=loop.law, gain=gain, n=topology.n, directed=topology.directed,
+        real_spectrum=bool(real), normal=bool(normal), unpinned=loop.unpinned,
+        lambda_2=float(lam2), lambda_min=float(lmin), lambda_max=float(lmax),
+        convergence_rate=float(gain * lmin), max_sampling_period=float(taus / gain),
+        delay_margin=float(delays / gain), condition_number=loop.condition_number,
+        notes=tuple(notes))
+    if check:
+        from ._check import check_margins
+
+        report = check_margins(result, loop, formation, rng=rng)
+        notes.append(report.summary())
+        result = Margins(**{**{k: getattr(result, k) for k in result.__dataclass_fields__},
+                            "notes": tuple(notes), "check": report})
+    return result
