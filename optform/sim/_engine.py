@@ -338,6 +338,15 @@ def simulate(scenario, *, engine: str | None = None, progress: bool | None = Non
         err = pos - ref
         lyap = 0.5 * sum(np.einsum("tn,tn->t", err[:, :, k], (q @ err[:, :, k].T).T)
                          for k, q in enumerate(qs))
-    return Result.build(scenario=scenario, t=t, positions=pos, velocities=vel,
-                        references=ref, events=events, lyapunov=lyap, extra_stats=extra,
-                        version=__version__)
+    result = Result.build(scenario=scenario, t=t, positions=pos, velocities=vel,
+                          references=ref, events=events, lyapunov=lyap, extra_stats=extra,
+                          version=__version__)
+    if scenario.vehicles is not None:
+        # the vehicle layer ([P] Figs 5-6): unicycles chase the exact references
+        import dataclasses
+
+        from ..tracking import track_from_dict
+
+        tracking = track_from_dict(result, scenario.vehicles)
+        result = dataclasses.replace(result, tracking=tracking)
+    return result
