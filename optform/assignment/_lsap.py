@@ -26,6 +26,7 @@ METHODS = ("lp", "lsa", "auction", "auto", "sparse")
 #: (see benchmarks/bench_assignment.py).
 AUTO_SPARSE_MIN = 1536
 
+_AUTO_SIZE = AUTO_SPARSE_MIN * AUTO_SPARSE_MIN
 _MSG_INVALID = "matrix contains invalid numeric entries"
 _MSG_INFEASIBLE = "cost matrix is infeasible"
 
@@ -132,15 +133,12 @@ def linear_sum_assignment(cost, maximize: bool = False, method: str = "lp", solv
     >>> linear_sum_assignment(cost)
     (array([0, 1, 2]), array([1, 0, 2]))
     """
-    if method == "lsa" or (method == "auto" and getattr(cost, "size", AUTO_SPARSE_MIN ** 2)
-                           < AUTO_SPARSE_MIN * AUTO_SPARSE_MIN):
-        # lean path: scipy validates exactly as documented; only translate its errors
-        if solver is not None:
-            raise InvalidParameterError(
-                f"solver={solver!r} is invalid: only method='lp' takes a solver"
-            )
+    if (method == "auto" or method == "lsa") and solver is None and (
+            method == "lsa" or (cost.__class__ is np.ndarray and cost.size < _AUTO_SIZE)):
+        # lean path (about 1 us over scipy at N = 8): scipy validates exactly as
+        # documented, we only translate its errors to optform classes
         try:
-            return _scipy_lsa(cost, maximize=maximize)
+            return _scipy_lsa(cost, maximize)  # positional: keyword parsing costs ~1 us
         except ValueError as exc:
             raise _translate(exc) from None
     check_choice("method", method, METHODS)
@@ -167,7 +165,7 @@ def linear_sum_assignment(cost, maximize: bool = False, method: str = "lp", solv
     elif method == "lsa":  # pragma: no cover - handled above
         col4row = _scipy_dense(a)
     else:  # "sparse", or "auto" on a large matrix
-        if method == "auto" and n * 4 < m:
+        if method == "auto" and (n * 4 < m or n * m < _AUTO_SIZE):
             col4row = _scipy_dense(a)
         else:
             from ._sparse import solve_dense_sparse
