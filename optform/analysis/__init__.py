@@ -15,8 +15,16 @@ from ._check import MarginCheck, SideCheck
 from ._closed_loop import ClosedLoop, closed_loop
 from ._delay import simulate_delay
 from ._margins import Margins, delay_limit, margins, sampling_period_limit
+from ._monodromy import (
+    PeriodsStability,
+    max_stable_gain,
+    monodromy,
+    periods_stability,
+    sufficient_periods,
+)
 
 __all__ = [
     "margins", "Margins", "MarginCheck", "SideCheck", "ClosedLoop", "closed_loop",
     "sampling_period_limit", "delay_limit", "simulate_delay",
+    "monodromy", "periods_stability", "max_stable_gain", "sufficient_periods", "PeriodsStability",
 ]
