@@ -78,7 +78,7 @@ def _pinning(pinning, n: int, default_pinned: bool) -> np.ndarray:
     if np.any(a0 < 0):
         k = int(np.flatnonzero(a0 < 0)[0])
         raise FormationError(
-            f"pinning[{k}] = {a0[k]!r} is invalid: expected pinning gains a0_k >= 0")
+            f"pinning[{k}] = {float(a0[k])!r} is invalid: expected pinning gains a0_k >= 0")
     return a0
 
 

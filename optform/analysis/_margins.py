@@ -206,7 +206,7 @@ def margins(topology, gain=1.0, pinning=None, law="displacement", formation=None
     >>> m = margins(ring(4), gain=0.5)
     >>> round(m.lambda_max, 12), round(m.max_sampling_period, 12)
     (5.0, 0.8)
-    >>> round(m.delay_margin, 6), m.convergence_rate
+    >>> round(m.delay_margin, 6), round(m.convergence_rate, 12)
     (0.628319, 0.5)
     """
     gain = check_positive("gain", gain)
