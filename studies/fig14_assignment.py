@@ -11,7 +11,8 @@ and the gain are not printed.
 What we compute: the displacement law u = -K (L + A0)(x - x_f) (SPEC 2) on the
 complete graph with a0 = 1 for every vehicle, continuous communication, K = 0.5,
 horizon 12 s, solved exactly: x(t) = x_f + expm(-K M t)(x0 - x_f), M = L + A0
-(scipy.linalg.expm; independent of the engine). Two set-ups:
+(scipy.linalg.expm, one transition matrix per uniform grid step; independent
+of the engine). Two set-ups:
 
 * A: x0 = [8, 0, 3] (our choice: the preassignment sends vehicle 1 from 8 to
   1 through the other two). Optimal assignment (Euclidean eq 51 and squared
@@ -64,7 +65,16 @@ def trajectories(x0, x_f, t, gain=GAIN, law="displacement"):
         r = np.diag(x_f / np.linalg.norm(x_f))
         m = r @ m @ np.linalg.inv(r)  # P + A0 = R (L + A0) R^-1 (SPEC 2)
     e0 = np.asarray(x0, float) - x_f
-    e = np.array([expm(-gain * m * s) @ e0 for s in t])
+    dt = np.diff(t)
+    if dt.size and np.allclose(dt, dt[0]):
+        # uniform grid: one transition matrix Phi = expm(-K M dt), e_{k+1} = Phi e_k (exact)
+        phi = expm(-gain * m * dt[0])
+        e = np.empty((t.size, e0.size))
+        e[0] = expm(-gain * m * t[0]) @ e0
+        for k in range(1, t.size):
+            e[k] = phi @ e[k - 1]
+    else:
+        e = np.array([expm(-gain * m * s) @ e0 for s in t])
     u = -gain * e @ m.T
     return x_f + e, u
 

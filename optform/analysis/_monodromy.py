@@ -47,7 +47,7 @@ def _periods(periods, offsets, n):
         raise ShapeMismatchError(f"offsets has length {off.size}: expected one per vehicle ({n})")
     if np.any(off < 0):
         k = int(np.flatnonzero(off < 0)[0])
-        raise InvalidParameterError(f"offsets[{k}]={off[k]!r} is invalid: expected >= 0")
+        raise InvalidParameterError(f"offsets[{k}]={float(off[k])!r} is invalid: expected >= 0")
     return per, off
 
 
