@@ -29,9 +29,10 @@ of the engine). Two set-ups:
   Euclidean cost all 3! = 6 permutations cost 15: the LP face is the whole
   Birkhoff polytope, CLARABEL returns Q = 1/3 everywhere, and what comes out
   after rounding is an arbitrary vertex that depends on the solver and its
-  warm state (we see [4, 7, 1] and [7, 4, 1]); both cross (2 crossing pairs:
-  vehicle 3 drives from 10 to 1 through the other two) and both have a peak
-  |u| of 10.5 against 6.5 preassigned. So [P]'s
+  warm state: from a fresh LP both solvers give [4, 7, 1]; re-solves of the
+  cached LP gave [7, 4, 1] and [7, 1, 4]. All three cross (2 crossing pairs:
+  vehicle 3 drives from 10 to 1 through the others), with a peak |u| of 8.5
+  to 10.5 against 6.5 preassigned. So [P]'s
   claim that the permutation "prevents the vehicles from crossing paths" does
   not follow from the Euclidean LP in 1-D; it needs a strictly convex cost:
   the squared cost (CAPT) has a unique optimum, the sorted order (here the
@@ -43,7 +44,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import expm
 
-from optform.assignment import assign
+from optform.assignment import AssignmentLP, assign, cost_matrix
 from studies._common import plt, write_outputs
 
 X_D = np.array([1.0, 4.0, 7.0])
@@ -101,9 +102,12 @@ def overshoot(x, x0, x_f):
 def cases(x0):
     """Slot orders (row i = vehicle i's slot) for the three policies."""
     out = {"preassigned": X_D.copy()}
+    c = cost_matrix(x0, X_D, "euclidean")
     for solver in ("HIGHS", "CLARABEL"):
-        r = assign(x0, X_D, cost="euclidean", method="lp", solver=solver)
-        out[f"euclidean LP ({solver})"] = X_D[r.slot_of]
+        # a fresh LP (not the per-shape cache): on a tie the vertex returned depends on
+        # the solver's warm state, and the study should not depend on what ran before
+        _, col = AssignmentLP(3, 3, solver=solver).solve(c)
+        out[f"euclidean LP ({solver})"] = X_D[col]
     out["squared"] = X_D[assign(x0, X_D, cost="sqeuclidean", method="lsa").slot_of]
     return out
 

@@ -23,9 +23,9 @@ and the preassigned error sits mostly in the fast modes, rate 4K); to 2% of
 each run's own initial error the assigned run is slower (5.63 s against
 2.32 s), simply because its error is small and in the slow mode. Where we do
 not agree: in set-up B (x0 = [8, 9, 10], where every permutation ties under the
-Euclidean cost) the Euclidean LP's vertex ([4, 7, 1] or [7, 4, 1], depending
-on the solver and its warm state) *raises* the peak |u| (10.5 against 6.5),
-the fuel (16.6 to 18.1 against 15.4) and the energy against the preassignment, which the squared
+Euclidean cost) the Euclidean LP's vertex ([4, 7, 1] from a fresh LP with
+either solver) *raises* the peak |u| (10.5 against 6.5), the fuel and the
+energy against the preassignment, which the squared
 cost (the sorted order) avoids. Minimising the distance does not minimise the
 actuation peak, which depends on M e0, not on |e0|_1.
 """
