@@ -14,6 +14,12 @@
 from ._check import MarginCheck, SideCheck
 from ._closed_loop import ClosedLoop, closed_loop
 from ._delay import simulate_delay
+from ._lyapunov import (
+    LyapunovCertificate,
+    deflated_matrix,
+    lyapunov_certificate,
+    sampled_closed_loop,
+)
 from ._margins import Margins, delay_limit, margins, sampling_period_limit
 from ._monodromy import (
     PeriodsStability,
@@ -22,9 +28,22 @@ from ._monodromy import (
     periods_stability,
     sufficient_periods,
 )
+from ._sdp import SDPCertificate, certified_rate, sdp_decay_rate
+from ._symbolic import (
+    SphereExtremum,
+    SymbolicLyapunov,
+    certify_decrease,
+    quadratic_form_extremum,
+    sphere_extremum,
+    symbolic_lyapunov,
+)
 
 __all__ = [
     "margins", "Margins", "MarginCheck", "SideCheck", "ClosedLoop", "closed_loop",
     "sampling_period_limit", "delay_limit", "simulate_delay",
     "monodromy", "periods_stability", "max_stable_gain", "sufficient_periods", "PeriodsStability",
+    "lyapunov_certificate", "LyapunovCertificate", "deflated_matrix", "sampled_closed_loop",
+    "sdp_decay_rate", "SDPCertificate", "certified_rate",
+    "symbolic_lyapunov", "SymbolicLyapunov", "sphere_extremum", "SphereExtremum",
+    "certify_decrease", "quadratic_form_extremum",
 ]
