@@ -273,6 +273,22 @@ def profile_breakdown(n, horizon, topology=None):
     return rows
 
 
+def _last_vectorised(self, t):
+    """Index of each vehicle's last event at or before ``t`` (-1 if none), exactly:
+    event times become integer ranks among the distinct event times, so the key
+    ``vehicle * (U + 1) + rank`` is sorted (events are ordered by vehicle, time)."""
+    if getattr(self, "_bench_key", None) is None:
+        uniq = np.unique(self.time)
+        rank = np.searchsorted(uniq, self.time)
+        self._bench_uniq = uniq
+        self._bench_key = self.vehicle.astype(np.int64) * (uniq.size + 1) + rank
+    uniq = self._bench_uniq
+    rq = np.searchsorted(uniq, t, side="right")           # distinct times <= t
+    q = np.arange(self.n, dtype=np.int64) * (uniq.size + 1) + rq - 1
+    idx = np.searchsorted(self._bench_key, q, side="right") - 1
+    return np.where(idx >= self.starts[:-1], idx, -1)
+
+
 def what_if(n, horizons, repeat, topology=None, ref_n=512):
     """Measure two proposed engine changes by patching them in for this process only
     (restored afterwards; optform's files are not changed):
@@ -281,6 +297,7 @@ def what_if(n, horizons, repeat, topology=None, ref_n=512):
       ticks, one Fraction per distinct period/offset instead of one per vehicle;
     * ``IndividualPeriods._ticks`` computed once per model (here: lru_cache), for
       the reference loop, which recomputes it at every event group;
+    * ``PiecewiseLinear._last`` vectorised (:func:`_last_vectorised`);
     * no event-time union in the sample grid (``SAMPLE_EVENT_LIMIT = 0``): at
       N = 1e4 the union makes ``T`` = grid + every distinct event time (a 0.01 s grid
       gives up to 100 per second), so the ``(T, N, d)`` outputs, references and V
@@ -288,9 +305,11 @@ def what_if(n, horizons, repeat, topology=None, ref_n=512):
     """
     import optform.comm._models as models
     import optform.sim._engine as engine
+    import optform.sim._trajectory as trajectory
 
     orig_ticks, orig_limit = models.as_ticks, engine.SAMPLE_EVENT_LIMIT
     orig_method = models.IndividualPeriods._ticks
+    orig_last = trajectory.PiecewiseLinear._last
 
     def as_ticks_unique(values, *a, **k):
         uniq, inv = np.unique(np.asarray(values, dtype=float), return_inverse=True)
@@ -337,9 +356,16 @@ def what_if(n, horizons, repeat, topology=None, ref_n=512):
         models.IndividualPeriods._ticks = functools.lru_cache(maxsize=64)(orig_method)
         pos = measure("IndividualPeriods._ticks cached", pb, "reference", 1)
         rows[-1]["max_err_vs_first"] = float(np.max(np.abs(pos - pos0)))
+        # then ~90 % of the reference loop is PiecewiseLinear._last (a Python loop of
+        # one searchsorted per vehicle per time), used to add the event instants to
+        # the samples; proposed: one exact integer searchsorted for all vehicles
+        trajectory.PiecewiseLinear._last = _last_vectorised
+        pos = measure("cached _ticks + vectorised PiecewiseLinear._last", pb, "reference", 1)
+        rows[-1]["max_err_vs_first"] = float(np.max(np.abs(pos - pos0)))
     finally:
         models.as_ticks, engine.SAMPLE_EVENT_LIMIT = orig_ticks, orig_limit
         models.IndividualPeriods._ticks = orig_method
+        trajectory.PiecewiseLinear._last = orig_last
     return rows
 
 
