@@ -61,8 +61,10 @@ def _feasible(a, alpha, solver):
             # "optimal_inaccurate" near the boundary: harmless, the rate is recomputed
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
             prob.solve(solver=solver)
-    except cp.error.SolverError as exc:
-        raise SolverError(f"solver {solver} failed on the Lyapunov SDP: {exc}") from None
+    except cp.error.SolverError:
+        # near the boundary CLARABEL may stop without a certificate either way: count the
+        # step as infeasible (the rate returned is recomputed from a verified P)
+        return None
     if prob.status in ("optimal", "optimal_inaccurate") and p.value is not None:
         pv = 0.5 * (np.asarray(p.value) + np.asarray(p.value).T)
         if np.linalg.eigvalsh(pv).min() > 0:
@@ -103,8 +105,8 @@ def sdp_decay_rate(topology, gain=1.0, pinning=None, law="displacement", formati
     lo, hi = 0.0, max(spectral, 0.0) * 1.05 + 1e-12
     best = _feasible(a, 0.0, solver)
     if best is None:
-        raise SolverError("no Lyapunov matrix exists even for alpha = 0: the closed loop "
-                          f"is not Hurwitz (max Re eig(-K M) = {-spectral:.3g})")
+        raise SolverError(f"solver {solver} found no Lyapunov matrix even for alpha = 0 "
+                          f"(max Re eig(-K M) = {-spectral:.3g}; not Hurwitz if >= 0)")
     it = 0
     while hi - lo > rel_tol * max(spectral, 1e-12) and it < max_iter:
         mid = 0.5 * (lo + hi)
