@@ -99,8 +99,11 @@ def test_sound_lyapunov_decreases_under_the_transformed_law(n, seed):
     law = Transformed()
     m = law.matrix(g, xf, pin).toarray()
     e0 = rng.normal(size=n)
-    ts = np.linspace(0, 3, 40)
-    es = np.array([expm(-0.7 * m * t) @ e0 for t in ts])[:, :, None]
+    step = expm(-0.7 * m * 3.0 / 39)  # exact propagator over one sample interval
+    es = [e0]
+    for _ in range(39):
+        es.append(step @ es[-1])
+    es = np.array(es)[:, :, None]
     v = law.lyapunov(es, xf[:, None], g, pin)
     assert np.all(np.diff(v) <= 1e-12 * v[0])
     # while the paper's quadratic form x^T P x is not a valid V: it can be negative
