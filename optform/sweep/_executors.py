@@ -263,9 +263,13 @@ class Dask:
         does not answer within ``timeout``."""
         distributed = _import_distributed()
         if self.scheduler is None:
-            cluster = distributed.LocalCluster(
-                n_workers=self.n_workers, threads_per_worker=1, processes=True,
-                dashboard_address=None, silence_logs=40)
+            import warnings
+
+            with warnings.catch_warnings():  # the scheduler's HTTP port: any free one is fine
+                warnings.filterwarnings("ignore", message="Port .* is already in use")
+                cluster = distributed.LocalCluster(
+                    n_workers=self.n_workers, threads_per_worker=1, processes=True,
+                    dashboard_address=None, silence_logs=40)
             try:
                 return distributed.Client(cluster, timeout=self.timeout), cluster
             except BaseException:

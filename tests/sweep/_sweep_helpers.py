@@ -23,8 +23,8 @@ def base_scenario(n: int = 4, period: float = 0.3, horizon: float = 5.0, **extra
 
 
 def slow_design_toml(path: Path, *, name: str = "slow", cases_per_seed: int = 4,
-                     seeds: int = 6) -> Path:
-    """A design whose cases take ~0.1-0.3 s each (10 vehicles, 1e5+ surfacings)."""
+                     seeds: int = 6, horizon: float = 25.0) -> Path:
+    """A design whose cases take ~0.05-0.1 s each (10 vehicles, 2e5+ surfacings)."""
     periods = ", ".join(str(0.001 + 0.0001 * k) for k in range(cases_per_seed))
     path.write_text(textwrap.dedent(f"""
         [sweep]
@@ -32,7 +32,8 @@ def slow_design_toml(path: Path, *, name: str = "slow", cases_per_seed: int = 4,
         seeds = {seeds}
 
         [base]
-        horizon = 60.0
+        name = "{name}"
+        horizon = {horizon}
         gain = 0.5
         samples = 51
         [base.topology]

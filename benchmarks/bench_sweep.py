@@ -1,0 +1,116 @@
+"""Sweep executors side by side: serial, local processes, dask.distributed, and a plain
+``multiprocessing.Pool`` running the same batches of the same task function.
+
+200 cases of about 50 ms (8 vehicles on a ring, common period ~1 ms over 50 s,
+~4e5 surfacings each), 2 workers, the same batch size for every parallel peer.
+Every peer is timed end to end as a user sees it: pool / cluster start-up,
+running, and (for optform's executors) writing each row to a fresh SQLite file;
+the plain Pool only collects the rows in memory. "dask (running cluster)" uses a
+LocalCluster started once outside the timing, via its scheduler address.
+
+BLAS/OpenMP are pinned to one thread (threadpoolctl in this process, and the
+``*_NUM_THREADS`` variables for the worker processes, set before numpy loads).
+
+    python benchmarks/bench_sweep.py            # 200 cases, 3 rounds
+    python benchmarks/bench_sweep.py --quick    # 40 cases, 1 round
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import itertools  # noqa: E402
+import multiprocessing as mp  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._runner import compare, print_table, single_thread  # noqa: E402
+from optform.sweep import Design, auto_batch, run, run_batch  # noqa: E402
+
+
+def design(n_cases: int) -> Design:
+    seeds = 10
+    periods = [round(0.0009 + 0.0002 * k / max(n_cases // seeds - 1, 1), 7)
+               for k in range(n_cases // seeds)]
+    base = {"name": "bench", "horizon": 50.0, "gain": 0.5, "samples": 51,
+            "topology": {"name": "ring", "n": 8}, "formation": {"offsets": list(range(8))},
+            "initial": {"random": {"low": 0.0, "high": 10.0}},
+            "communication": {"model": "periodic", "period": 0.001}}
+    return Design(base=base, parameters={"communication.period": periods}, seeds=seeds,
+                  name="bench")
+
+
+def main(argv=None) -> list[dict]:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="40 cases, 1 round")
+    ap.add_argument("--cases", type=int, default=None)
+    ap.add_argument("--repeat", type=int, default=None)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--batch", type=int, default=None)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    n_cases = args.cases or (40 if args.quick else 200)
+    repeat = args.repeat or (1 if args.quick else 3)
+    d = design(n_cases)
+    cases = d.cases()
+    workers = args.workers
+    batch = args.batch or auto_batch(len(cases), workers)
+    tasks = [[(c.key, c.scenario, None) for c in cases[i:i + batch]]
+             for i in range(0, len(cases), batch)]
+    tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
+    counter = itertools.count()
+
+    def fresh_db() -> Path:
+        return tmp / f"run{next(counter)}.sqlite"
+
+    def pool():
+        with mp.get_context("fork").Pool(workers) as p:
+            rows = [r for out in p.imap_unordered(run_batch, tasks) for r in out]
+        if len(rows) != len(cases) or any(r["status"] != "ok" for r in rows):
+            raise RuntimeError("the Pool baseline lost or failed cases")
+
+    def sweep(**kw):
+        def fn():
+            s = run(d, fresh_db(), batch=batch, progress=False, **kw)
+            if s.ok != len(cases):
+                raise RuntimeError(f"{kw}: {s}")
+        return fn
+
+    import distributed
+
+    with single_thread():
+        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
+                                           processes=True, dashboard_address=None,
+                                           silence_logs=40)
+        try:
+            peers = {
+                "serial": sweep(executor="serial"),
+                "multiprocessing.Pool": pool,
+                "processes": sweep(executor="processes", workers=workers),
+                "dask LocalCluster (started per sweep)": sweep(executor="dask",
+                                                               workers=workers),
+                "dask (running LocalCluster)": sweep(executor="dask",
+                                                     scheduler=cluster.scheduler_address),
+            }
+            rows = compare(peers, repeat=repeat, baseline="multiprocessing.Pool")
+        finally:
+            cluster.close()
+    serial = next(r["median_s"] for r in rows if r["case"] == "serial")
+    for r in rows:
+        r["speedup_vs_serial"] = serial / r["median_s"]
+        r["cases_per_s"] = len(cases) / r["median_s"]
+    print_table(rows, title=f"sweep executors: {len(cases)} cases, {workers} workers, "
+                f"batch {batch}, {repeat} rounds (ratio = time / Pool time)",
+                as_json=args.json)
+    return rows
+
+
+if __name__ == "__main__":
+    main()
