@@ -187,20 +187,29 @@ class ClosedLoop:
             w = np.delete(w, int(np.argmin(np.abs(w))))
         return w
 
-    def extremes(self, axis: int = 0, method: str = "auto") -> tuple[float, float]:
-        """``(lambda_min, lambda_max)`` of the nonzero spectrum of a symmetric form
-        (the zero mode excluded when unpinned)."""
+    def extremes(self, axis: int = 0, method: str = "auto") -> tuple[float, float, float]:
+        """``(lambda_min, lambda_max, lambda_2)`` of a symmetric form: the extremes of
+        the nonzero spectrum (zero mode excluded when unpinned) and, when it comes for
+        free (displacement/transformed with uniform pinning, ``S = L + a I``), the
+        algebraic connectivity of ``L`` (else NaN)."""
         s = self.symmetric_form(axis)
         if s is None:
             raise FormationError("no symmetric form: use eigenvalues()")
+        a0 = self.pinning
+        free = self.law in ("displacement", "transformed") and bool(np.all(a0 == a0[0]))
         use_sparse = method == "sparse" or (method == "auto" and self.n > SPARSE_THRESHOLD)
         if not use_sparse or self.n < 4:
             w = self.eigenvalues(axis)
-            return float(w[0]), float(w[-1])
-        return _sparse_extremes(s, self.pinning, self.unpinned)
+            lam2 = float("nan")
+            if free:
+                lam2 = float(w[0]) if self.unpinned else (
+                    float(w[1] - a0[0]) if w.size > 1 else 0.0)
+            return float(w[0]), float(w[-1]), lam2
+        lo, hi, second = _sparse_extremes(s, a0, self.unpinned)
+        return lo, hi, (second if free else float("nan"))
 
 
-def _sparse_extremes(s, a0: np.ndarray, unpinned: bool) -> tuple[float, float]:
+def _sparse_extremes(s, a0: np.ndarray, unpinned: bool) -> tuple[float, float, float]:
     n = s.shape[0]
     absrow = np.asarray(abs(s).sum(axis=1)).ravel()
     gersh = float(absrow.max())
@@ -215,10 +224,10 @@ def _sparse_extremes(s, a0: np.ndarray, unpinned: bool) -> tuple[float, float]:
                           return_eigenvectors=False, tol=1e-12, ncv=min(n - 1, 20))
         vals = np.sort(vals)
         lmin = float(vals[1]) if unpinned else float(a0[0] + max(vals[0], 0.0))
-        return lmin, lmax
+        return lmin, lmax, float(vals[1])
     vals = spla.eigsh(s.tocsc(), k=1, sigma=-1e-3 * max(gersh, 1.0), which="LM",
                       return_eigenvectors=False, tol=1e-9, ncv=min(n - 1, 20))
-    return float(vals[0]), lmax
+    return float(vals[0]), lmax, float("nan")
 
 
 def closed_loop(topology, law="displacement", formation=None, pinning=None) -> ClosedLoop:

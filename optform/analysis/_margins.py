@@ -142,11 +142,12 @@ class Margins:
 
 
 def _spectrum(loop: ClosedLoop, method: str):
-    """Per-axis (lambda_min, lambda_max, tau*, d*) reduced to the worst axis."""
-    lmin, lmax, taus, delays = np.inf, 0.0, np.inf, np.inf
+    """Per-axis (lambda_min, lambda_max, tau*, d*) reduced to the worst axis, and
+    lambda_2 of L when the symmetric solve gives it (else NaN)."""
+    lmin, lmax, taus, delays, lam2 = np.inf, 0.0, np.inf, np.inf, float("nan")
     for axis in range(loop.axes):
         if loop.symmetric_form(axis) is not None:
-            lo, hi = loop.extremes(axis, method)
+            lo, hi, lam2 = loop.extremes(axis, method)
             w = np.array([lo, hi])
         else:
             w = loop.eigenvalues(axis)
@@ -154,7 +155,7 @@ def _spectrum(loop: ClosedLoop, method: str):
         lmin, lmax = min(lmin, lo), max(lmax, hi)
         taus = min(taus, sampling_period_limit(w, 1.0))
         delays = min(delays, delay_limit(w, 1.0))
-    return lmin, lmax, taus, delays
+    return lmin, lmax, taus, delays, lam2
 
 
 def margins(topology, gain=1.0, pinning=None, law="displacement", formation=None,
@@ -212,8 +213,9 @@ def margins(topology, gain=1.0, pinning=None, law="displacement", formation=None
     gain = check_positive("gain", gain)
     check_choice("method", method, ("auto", "dense", "sparse"))
     loop = closed_loop(topology, law, formation, pinning)
-    lmin, lmax, taus, delays = _spectrum(loop, method)
-    lam2 = algebraic_connectivity(topology, method=method)
+    lmin, lmax, taus, delays, lam2 = _spectrum(loop, method)
+    if not np.isfinite(lam2):
+        lam2 = algebraic_connectivity(topology, method=method)
     real = loop.symmetric
     normal = loop.normal
     notes = []

@@ -1,0 +1,271 @@
+"""``optform margins``: stability margins of a named or file-given topology.
+
+Examples::
+
+    optform margins ring --n 10 --gain 0.5
+    optform margins figure3 --law transformed --formation 1,2,3,4,5 --check
+    optform margins graph.json --json
+    optform margins --sweep-n 10,100,1000 --families ring,path,star,complete,rgg
+    optform margins ring --n 5 --periods 3,4,5,3,4 --offsets 0,1,2,0,0
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import GraphError, InvalidParameterError
+from ..graphs import Topology, named
+
+__all__ = ["configure", "run", "load_topology"]
+
+FAMILIES = ("ring", "path", "star", "complete", "rgg")
+
+
+def _floats(text: str | None):
+    if text is None:
+        return None
+    try:
+        return [float(v) for v in text.replace(";", ",").split(",") if v.strip()]
+    except ValueError:
+        raise InvalidParameterError(
+            f"{text!r} is not a comma-separated list of numbers") from None
+
+
+def load_topology(spec: str, n: int | None, seed: int | None) -> Topology:
+    """A topology from a name (``optform.graphs.named``) or a file.
+
+    Files: ``.json`` with ``{"n", "edges", "directed"}`` or ``{"adjacency"}``;
+    ``.npy`` adjacency; ``.csv``/``.txt`` adjacency matrix (comma or blank separated).
+    """
+    path = Path(spec)
+    if path.suffix in (".json", ".npy", ".csv", ".txt") or path.exists():
+        if not path.exists():
+            raise GraphError(f"topology file {str(path)!r} does not exist")
+        if path.suffix == ".json":
+            data = json.loads(path.read_text())
+            if "adjacency" in data:
+                return Topology.from_adjacency(np.asarray(data["adjacency"], float),
+                                               directed=data.get("directed"), name=path.stem)
+            if "n" not in data or "edges" not in data:
+                raise GraphError(f"{path}: expected keys 'n' and 'edges' (or 'adjacency')")
+            return Topology.from_edges(int(data["n"]), data["edges"],
+                                       directed=bool(data.get("directed", False)),
+                                       name=path.stem)
+        if path.suffix == ".npy":
+            return Topology.from_adjacency(np.load(path), name=path.stem)
+        text = path.read_text()
+        a = np.loadtxt(path, delimiter="," if "," in text else None, ndmin=2)
+        return Topology.from_adjacency(a, name=path.stem)
+    name = "random_geometric" if spec == "rgg" else spec
+    kwargs = {"rng": seed} if name in ("random_geometric", "k_nearest") else {}
+    return named(name, None if name == "figure3" else n, **kwargs)
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("topology", nargs="?", default="ring",
+                        help="topology name (ring, path, star, complete, rgg, figure3, ...) or "
+                             "a file (.json edges/adjacency, .npy, .csv)")
+    parser.add_argument("--n", type=int, default=10, help="number of vehicles (named topologies)")
+    parser.add_argument("--gain", type=float, default=1.0, help="gain K > 0")
+    parser.add_argument("--law", default="displacement",
+                        choices=("displacement", "transformed", "weighted"))
+    parser.add_argument("--pinning", default=None,
+                        help="'ones', 'zeros' or a comma list of a0_k (default: the law's)")
+    parser.add_argument("--formation", default=None,
+                        help="comma list x_f (one axis), needed by transformed/weighted")
+    parser.add_argument("--method", default="auto", choices=("auto", "dense", "sparse"))
+    parser.add_argument("--check", action="store_true",
+                        help="simulate at 0.98x and 1.02x of each margin")
+    parser.add_argument("--periods", default=None,
+                        help="comma list of individual surfacing periods: monodromy test")
+    parser.add_argument("--offsets", default=None, help="comma list of surfacing offsets")
+    parser.add_argument("--sweep-n", dest="sweep_n", default=None,
+                        help="comma list of N: lambda_2 and tau* over N for --families")
+    parser.add_argument("--families", default=",".join(FAMILIES),
+                        help="families for --sweep-n (ring,path,star,complete,rgg)")
+    parser.add_argument("--seed", type=int, default=0, help="seed (random geometric, check)")
+    parser.add_argument("--no-plot", dest="plot", action="store_false",
+                        help="do not write the PNG")
+
+
+def _pinning(text, n):
+    if text is None:
+        return None
+    if text == "ones":
+        return np.ones(n)
+    if text == "zeros":
+        return np.zeros(n)
+    return np.asarray(_floats(text))
+
+
+def _out_dir(args) -> Path:
+    out = Path(args.out) if args.out is not None else Path("optform-out") / "margins"
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _fmt(v):
+    if isinstance(v, bool) or v is None:
+        return str(v)
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def _table(rows: list[dict]) -> str:
+    keys = list(rows[0])
+    w = {k: max(len(k), *(len(_fmt(r[k])) for r in rows)) for k in keys}
+    lines = ["  ".join(k.ljust(w[k]) for k in keys)]
+    lines += ["  ".join(_fmt(r[k]).ljust(w[k]) for k in keys) for r in rows]
+    return "\n".join(lines)
+
+
+def _draw_single(topology, m, args, formation, pinning, out: Path) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ._closed_loop import DENSE_LIMIT, closed_loop
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    loop = closed_loop(topology, args.law, formation, pinning)
+    if loop.n <= DENSE_LIMIT:
+        w = loop.eigenvalues(0)
+        w = np.asarray(w, dtype=complex)
+        ax1.scatter(w.real, w.imag, s=12)
+        ax1.axvline(0, color="k", lw=0.5)
+        ax1.set_xlabel("Re lambda(M)")
+        ax1.set_ylabel("Im lambda(M)")
+        ax1.set_title(f"spectrum of M ({m.law}, {topology.name})")
+    else:
+        ax1.text(0.5, 0.5, f"N = {loop.n}: spectrum not drawn\n(extremes only)",
+                 ha="center", va="center", transform=ax1.transAxes)
+    ks = np.geomspace(m.gain / 10, m.gain * 10, 41)
+    # tau* and d* scale as 1/K exactly (both are spectral quantities over K)
+    ax2.loglog(ks, m.max_sampling_period * m.gain / ks, label="tau* (common period)")
+    ax2.loglog(ks, m.delay_margin * m.gain / ks, label="d* (uniform delay)")
+    if args.periods is not None:
+        from ._monodromy import max_stable_gain
+
+        k_star, k_s = max_stable_gain(topology, _floats(args.periods), _floats(args.offsets),
+                                      pinning=pinning, law=args.law, formation=formation)
+        ax2.axvline(k_star, color="r", ls="--", label=f"K* individual periods = {k_star:.3g}")
+        ax2.axvline(k_s, color="g", ls=":", label=f"sufficient K = {k_s:.3g}")
+    ax2.plot([m.gain], [m.max_sampling_period], "ko", label=f"K = {m.gain:g}")
+    ax2.set_xlabel("gain K")
+    ax2.set_ylabel("margin (s)")
+    ax2.legend(fontsize=8)
+    ax2.set_title("margins against K")
+    fig.tight_layout()
+    path = out / f"margins_{topology.name}_{m.law}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def _sweep(args) -> int:
+    from ._margins import margins
+
+    ns = [int(v) for v in _floats(args.sweep_n)]
+    fams = [f.strip() for f in args.families.split(",") if f.strip()]
+    rows = []
+    t0 = time.perf_counter()
+    for fam in fams:
+        for n in ns:
+            g = load_topology(fam, n, args.seed)
+            m = margins(g, gain=args.gain, pinning=_pinning(args.pinning, n), method=args.method)
+            rows.append({"family": fam, "n": n, "lambda_2": m.lambda_2,
+                         "lambda_max": m.lambda_max, "max_sampling_period": m.max_sampling_period,
+                         "delay_margin": m.delay_margin,
+                         "convergence_rate": m.convergence_rate})
+            print(f"[margins] {fam} N={n} done ({time.perf_counter() - t0:.1f} s)",
+                  file=sys.stderr)
+    files = {}
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+        for fam in fams:
+            rs = [r for r in rows if r["family"] == fam]
+            x = [r["n"] for r in rs]
+            a1.loglog(x, [max(r["lambda_2"], 1e-300) for r in rs], "o-", label=fam)
+            a2.loglog(x, [r["max_sampling_period"] for r in rs], "o-", label=fam)
+        a1.set_xlabel("N")
+        a1.set_ylabel("lambda_2(L)")
+        a2.set_xlabel("N")
+        a2.set_ylabel(f"tau* at K = {args.gain:g} (s)")
+        a1.legend(fontsize=8)
+        a1.set_title("algebraic connectivity")
+        a2.set_title("max common sampling period")
+        fig.tight_layout()
+        path = _out_dir(args) / "margins_sweep.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        files["png"] = str(path)
+    if args.json:
+        print(json.dumps({"sweep": rows, "files": files}, indent=2))
+    else:
+        print(_table(rows))
+        if files:
+            print(f"plot: {files['png']}")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    from ._margins import margins
+    from ._monodromy import periods_stability
+
+    if args.sweep_n is not None:
+        return _sweep(args)
+    g = load_topology(args.topology, args.n, args.seed)
+    pinning = _pinning(args.pinning, g.n)
+    formation = None if args.formation is None else np.asarray(_floats(args.formation))
+    if args.check:
+        print("[margins] simulating at 0.98x and 1.02x of each margin ...", file=sys.stderr)
+    m = margins(g, gain=args.gain, pinning=pinning, law=args.law, formation=formation,
+                check=args.check, method=args.method, rng=args.seed)
+    payload = {"topology": g.name, **m.as_dict()}
+    if args.periods is not None:
+        ps = periods_stability(g, _floats(args.periods), _floats(args.offsets), gain=args.gain,
+                               pinning=pinning, law=args.law, formation=formation)
+        payload["periods"] = ps.as_dict()
+    if args.plot:
+        payload["files"] = {"png": _draw_single(g, m, args, formation, pinning, _out_dir(args))}
+    if args.json:
+        print(json.dumps(payload, indent=2, default=_json))
+    else:
+        keys = ["lambda_2", "lambda_min", "lambda_max", "convergence_rate",
+                "max_sampling_period", "delay_margin", "condition_number"]
+        print(f"margins of {g!r}, law={m.law}, K={m.gain:g}")
+        print(_table([{"quantity": k, "value": getattr(m, k)} for k in keys]))
+        for note in m.notes:
+            print(f"- {note}")
+        if "periods" in payload:
+            p = payload["periods"]
+            print(f"individual periods: exact={p['exact']} stable={p['stable']} "
+                  f"rho={_fmt(p['spectral_radius'])} sufficient={p['sufficient']} "
+                  f"(sufficient gain {_fmt(p['sufficient_gain'])})")
+        if "files" in payload:
+            print(f"plot: {payload['files']['png']}")
+    if args.check and m.check is not None and not m.check.agrees:
+        print("optform margins: SIMULATION DISAGREES WITH A MARGIN: " + m.check.summary(),
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def _json(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return str(obj)
