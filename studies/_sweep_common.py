@@ -48,9 +48,11 @@ def band(values) -> dict:
             "p10": float(np.percentile(v, 10)), "p90": float(np.percentile(v, 90))}
 
 
-def summarise(recs: list[dict], by: list[str], metrics: list[str]) -> list[dict]:
+def summarise(recs: list[dict], by: list[str], metrics: list[str],
+              converged: str = "convergence_time") -> list[dict]:
     """One row per distinct value of the ``by`` columns: counts, and ``band`` of each
-    metric (columns ``<metric>_mean``, ``_ci_low``, ``_ci_high``, ...)."""
+    metric (columns ``<metric>_mean``, ``_ci_low``, ``_ci_high``, ...); ``converged``
+    counts the ok cases whose column ``converged`` is not None."""
     groups: dict = {}
     for r in recs:
         groups.setdefault(tuple(r.get(b) for b in by), []).append(r)
@@ -61,7 +63,7 @@ def summarise(recs: list[dict], by: list[str], metrics: list[str]) -> list[dict]
         row = dict(zip(by, key, strict=True))
         row |= {"cases": len(rows), "ok": len(ok), "failed": len(rows) - len(ok),
                 "zeno": sum(bool(r.get("zeno")) for r in ok),
-                "converged": sum(r.get("convergence_time") is not None for r in ok),
+                "converged": sum(r.get(converged) is not None for r in ok),
                 "lyapunov_increased": sum(bool(r.get("lyapunov_increased")) for r in ok)}
         for m in metrics:
             for k, v in band(r.get(m) for r in ok).items():
