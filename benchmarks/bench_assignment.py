@@ -230,7 +230,7 @@ def main(argv=None):
         lrows = lp_rows([8, 64], clarabel_max=64)
     else:
         sizes, repeat = [8, 32, 128, 512, 1024, 2048], 5
-        rows = solver_rows(sizes, ["euclidean", "sqeuclidean"], repeat, auction_max=2048,
+        rows = solver_rows(sizes, ["euclidean", "sqeuclidean"], repeat, auction_max=1024,
                            lp_max=128, linprog_max=128)
         lrows = lp_rows([8, 32, 64, 128, 256, 512], clarabel_max=256)
     print_table(rows, title="assignment solvers (median seconds per solve)", as_json=args.json)

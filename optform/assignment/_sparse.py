@@ -292,53 +292,113 @@ def data_lookup(indptr, indices, data, i, j):
     return _INF
 
 
+@njit(cache=True)
+def _row_min(n, indptr, indices, data, v, u):
+    """u_i = min over row i's edges of c_ij - v_j."""
+    for i in range(n):
+        best = _INF
+        for p in range(indptr[i], indptr[i + 1]):
+            h = data[p] - v[indices[p]]
+            if h < best:
+                best = h
+        u[i] = best if best < _INF else 0.0
+
+
 # --------------------------------------------------------------------------- certificates
 @njit(cache=True)
-def _violations_dense(cost, u, v, tol, limit):
+def _violations_dense(cost, u, v, tol, limit, margin=0.0):
+    """Pairs with reduced cost below ``max(margin, -tol)``; count/worst of true violations."""
     n, m = cost.shape
     out_i = np.empty(limit, np.int64)
     out_j = np.empty(limit, np.int64)
     cnt = 0
+    kept = 0
     worst = 0.0
+    thr = max(margin, -tol)
     for i in range(n):
         ui = u[i]
+        flag = False
+        for j in range(m):
+            flag |= cost[i, j] - ui - v[j] < thr
+        if not flag:
+            continue
         for j in range(m):
             r = cost[i, j] - ui - v[j]
-            if r < -tol:
-                if r < worst:
-                    worst = r
-                if cnt < limit:
-                    out_i[cnt] = i
-                    out_j[cnt] = j
-                cnt += 1
-    return out_i[: min(cnt, limit)], out_j[: min(cnt, limit)], cnt, worst
+            if r < thr:
+                if r < -tol:
+                    cnt += 1
+                    if r < worst:
+                        worst = r
+                if kept < limit:
+                    out_i[kept] = i
+                    out_j[kept] = j
+                    kept += 1
+    return out_i[:kept], out_j[:kept], cnt, worst
 
 
 @njit(cache=True)
-def _violations_points(p, g, squared, u, v, tol, limit):
+def _violations_points(p, g, squared, u, v, tol, limit, margin=0.0):
+    """Pairs with reduced cost ``c_ij - u_i - v_j < margin`` (violations if margin < 0).
+
+    Exact comparisons without a square root: for the Euclidean cost
+    ``sqrt(s) < t`` is tested as ``t > 0 and s < t * t``. ``count`` and
+    ``worst`` always refer to true violations (below ``-tol``).
+    """
     n, d = p.shape
     m = g.shape[0]
+    gx = np.ascontiguousarray(g[:, 0])
+    gy = np.ascontiguousarray(g[:, 1 % d])
     out_i = np.empty(limit, np.int64)
     out_j = np.empty(limit, np.int64)
     cnt = 0
+    kept = 0
     worst = 0.0
+    thr = max(margin, -tol)
     for i in range(n):
         ui = u[i]
+        # branch-free screen of the row (vectorisable); exact work only on rows with a hit
+        flag = False
+        if d == 2:
+            px = p[i, 0]
+            py = p[i, 1]
+            if squared:
+                for j in range(m):
+                    t = ui + v[j] + thr
+                    dx = px - gx[j]
+                    dy = py - gy[j]
+                    flag |= dx * dx + dy * dy < t
+            else:
+                for j in range(m):
+                    t = ui + v[j] + thr
+                    dx = px - gx[j]
+                    dy = py - gy[j]
+                    flag |= (t > 0.0) & (dx * dx + dy * dy < t * t)
+            if not flag:
+                continue
         for j in range(m):
+            t = ui + v[j] + thr  # pair reported when c_ij < t
+            if t <= 0.0:
+                continue
             s = 0.0
             for k in range(d):
-                t = p[i, k] - g[j, k]
-                s += t * t
-            c = s if squared else np.sqrt(s)
-            r = c - ui - v[j]
-            if r < -tol:
-                if r < worst:
-                    worst = r
-                if cnt < limit:
-                    out_i[cnt] = i
-                    out_j[cnt] = j
-                cnt += 1
-    return out_i[: min(cnt, limit)], out_j[: min(cnt, limit)], cnt, worst
+                q = p[i, k] - g[j, k]
+                s += q * q
+            if squared:
+                hit = s < t
+            else:
+                hit = s < t * t
+            if hit:
+                c = s if squared else np.sqrt(s)
+                r = c - ui - v[j]
+                if r < -tol:
+                    cnt += 1
+                    if r < worst:
+                        worst = r
+                if kept < limit:
+                    out_i[kept] = i
+                    out_j[kept] = j
+                    kept += 1
+    return out_i[:kept], out_j[:kept], cnt, worst
 
 
 @njit(cache=True)
@@ -373,7 +433,7 @@ def _knn_rows(cost, k):
 class SparseStats:
     """What the sparse solve did (rounds, edges, violations, fallback)."""
 
-    __slots__ = ("rounds", "edges", "violations", "fallback", "k", "reason")
+    __slots__ = ("rounds", "edges", "violations", "fallback", "k", "reason", "auction_rounds")
 
     def __init__(self, k):
         self.rounds = 0
@@ -382,22 +442,44 @@ class SparseStats:
         self.fallback = False
         self.k = k
         self.reason = ""
+        self.auction_rounds = 0
 
     def as_dict(self):
         return {"rounds": self.rounds, "edges": self.edges, "violations": list(self.violations),
-                "fallback": self.fallback, "k": self.k, "reason": self.reason}
+                "fallback": self.fallback, "k": self.k, "reason": self.reason,
+                "auction_rounds": self.auction_rounds}
+
+
+@njit(cache=True)
+def _csr_numba(keys, m, n):
+    keys = np.sort(keys)
+    out = np.empty(keys.size, np.int64)
+    cnt = 0
+    prev = -1
+    for t in range(keys.size):
+        k = keys[t]
+        if k != prev:
+            out[cnt] = k
+            cnt += 1
+            prev = k
+    out = out[:cnt]
+    rows = out // m
+    cols = out % m
+    indptr = np.zeros(n + 1, np.int64)
+    for t in range(cnt):
+        indptr[rows[t] + 1] += 1
+    for i in range(n):
+        indptr[i + 1] += indptr[i]
+    return out, rows, cols, indptr
 
 
 def _csr(keys, m, n):
-    keys = np.unique(keys)
-    rows = keys // m
-    cols = keys % m
-    indptr = np.zeros(n + 1, np.int64)
-    np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
-    return keys, rows, cols, indptr
+    """Deduplicated, row-sorted edge keys ``i * m + j`` -> (keys, rows, cols, indptr)."""
+    return _csr_numba(np.ascontiguousarray(keys, dtype=np.int64), m, n)
 
 
-def _solve_loop(n, m, keys, edge_cost, violations, tol, max_rounds, stats):
+def _solve_loop(n, m, keys, edge_cost, violations, tol, max_rounds, stats, use_auction=True,
+                expand=None):
     """Solve on the candidate graph, certify, add violating pairs, repeat.
 
     ``edge_cost(rows, cols)`` gives costs of pairs; ``violations(u, v, limit)``
@@ -409,11 +491,41 @@ def _solve_loop(n, m, keys, edge_cost, violations, tol, max_rounds, stats):
     row4col = np.full(m, -1, np.int64)
     first = True
     stuck = np.zeros(n, np.bool_)
+    hall = 0
     for _ in range(max_rounds):
         keys, rows, cols, indptr = _csr(keys, m, n)
         data = edge_cost(rows, cols)
         stats.rounds += 1
         stats.edges = int(keys.size)
+        warm = False
+        if n == m and use_auction:
+            # epsilon-scaling auction on the candidate graph for near-optimal prices
+            # (duals), then the exact phase below only repairs what is not tight
+            price = -v
+            span = float(data.max() - data.min()) if data.size else 0.0
+            eps_final = max(span, 1e-300) * 4.0 ** -6
+            eps0 = max(span, 1e-300) / 4.0 if first else eps_final * 16.0
+            col = _sparse_auction(n, m, indptr, cols, data, price, eps0, eps_final, 4.0,
+                                  64 * n * 8)
+            if col[0] != -2:
+                warm = True
+                v[:] = -price
+                _row_min(n, indptr, cols, data, v, u)
+                col4row[:] = col
+                cm = edge_cost(np.arange(n), col4row)
+                loose = cm - u - v[col4row] > tol
+                col4row[loose] = -1
+                row4col[:] = -1
+                ok = col4row >= 0
+                row4col[col4row[ok]] = np.nonzero(ok)[0]
+                first = False
+                stats.auction_rounds += 1
+            else:
+                u[:] = 0.0
+                v[:] = 0.0
+                col4row[:] = -1
+                row4col[:] = -1
+                first = True
         if n < m and not first:
             # rectangular: a warm start could free a column with v_j < 0; restart cold
             u[:] = 0.0
@@ -424,7 +536,7 @@ def _solve_loop(n, m, keys, edge_cost, violations, tol, max_rounds, stats):
         if first:
             _row_reduce(n, indptr, cols, data, u, v, col4row, row4col)
             first = False
-        else:
+        elif not warm:
             # warm start: keep v, lower u_i so every (new) edge is dual feasible;
             # a matched edge that stops being tight is released.
             red = data - v[cols]
@@ -449,20 +561,31 @@ def _solve_loop(n, m, keys, edge_cost, violations, tol, max_rounds, stats):
             # stuck alternating trees every column and go again (warm).
             stats.violations.append(-1)
             tr = np.nonzero(stuck)[0]
-            size = tr.size
-            if size * m > 64 * n * 8:
-                stats.reason = f"no full matching in the candidate graph ({fail} rows stuck)"
-                return None
-            keys = np.concatenate([keys, (np.repeat(tr, m) * m + np.tile(np.arange(m), size))])
+            hall += 1
+            kk = min(m, stats.k * 4 ** hall)
+            if expand is None or kk >= m:
+                if tr.size * m > 64 * n * 8:
+                    stats.reason = f"no full matching in the candidate graph ({fail} rows stuck)"
+                    return None
+                extra = np.repeat(tr, m) * m + np.tile(np.arange(m), tr.size)
+            else:
+                extra = expand(tr, kk)  # the stuck rows' kk cheapest columns
+            keys = np.concatenate([keys, extra])
             continue
         limit = max(64 * n, 1024)
-        vi, vj, cnt, _worst = violations(u, v, limit)
+        vi, vj, cnt, worst = violations(u, v, limit, 0.0)
         stats.violations.append(int(cnt))
         if cnt == 0:
             return col4row, u, v
         if cnt > limit:
             stats.reason = f"{cnt} violations"
             return None
+        if stats.rounds >= 2:
+            # the duals keep moving by about |worst|: also add the pairs that are
+            # within |worst| of violating, so the next rounds do not chase them one by one
+            vi2, vj2, _, _ = violations(u, v, limit, -worst)
+            if vi2.size < limit:
+                vi, vj = vi2, vj2
         keys = np.concatenate([keys, vi * m + vj])
     stats.reason = f"no certificate after {max_rounds} rounds"
     return None
@@ -497,10 +620,15 @@ def solve_dense_sparse(cost, k=16, max_rounds=10, fallback=None):
     def edge_cost(rows, cols):
         return cost[rows, cols]
 
-    def violations(u, v, limit):
-        return _violations_dense(cost, u, v, tol, limit)
+    def violations(u, v, limit, margin):
+        return _violations_dense(cost, u, v, tol, limit, margin)
 
-    res = _solve_loop(n, m, keys, edge_cost, violations, tol, max_rounds, stats)
+    def expand(tr, kk):
+        nb = _knn_rows(np.ascontiguousarray(cost[tr]), kk)
+        ok = nb >= 0
+        return (np.repeat(tr, kk) * m + nb.ravel())[ok.ravel()]
+
+    res = _solve_loop(n, m, keys, edge_cost, violations, tol, max_rounds, stats, expand=expand)
     if res is None:
         stats.fallback = True
         return fallback(cost), None, None, stats
@@ -508,12 +636,15 @@ def solve_dense_sparse(cost, k=16, max_rounds=10, fallback=None):
     return col4row, u, v, stats
 
 
-def solve_points_sparse(p, g, squared=False, k=16, max_rounds=10, fallback=None):
+def solve_points_sparse(p, g, squared=False, k=None, max_rounds=10, fallback=None):
     """Optimal assignment of points ``p`` (n, d) to points ``g`` (m, d), n <= m.
 
-    Cost ``|p_i - g_j|`` (or squared). Candidate graph from k-d trees.
-    Returns ``(col4row, u, v, stats)``.
+    Cost ``|p_i - g_j|`` (or squared). Candidate graph from k-d trees; default
+    ``k`` 16 (Euclidean) or 24 (squared: the optimum is more local, so a larger
+    first graph saves certificate rounds). Returns ``(col4row, u, v, stats)``.
     """
+    if k is None:
+        k = 24 if squared else 16
     from scipy.spatial import cKDTree
 
     n, m = p.shape[0], g.shape[0]
@@ -526,7 +657,7 @@ def solve_points_sparse(p, g, squared=False, k=16, max_rounds=10, fallback=None)
     tol = _tolerance(scale)
     kr = min(k, m)
     kc = min(k, n)
-    _, nr = cKDTree(g).query(p, k=kr)
+    _, nr = cKDTree(g).query(p, k=kr)  # noqa: the tree is rebuilt below for expansions
     _, nc = cKDTree(p).query(g, k=kc)
     nr = np.asarray(nr, np.int64).reshape(n, kr)
     nc = np.asarray(nc, np.int64).reshape(m, kc)
@@ -538,12 +669,76 @@ def solve_points_sparse(p, g, squared=False, k=16, max_rounds=10, fallback=None)
         s = np.einsum("ij,ij->i", diff, diff)
         return s if squared else np.sqrt(s)
 
-    def violations(u, v, limit):
-        return _violations_points(p, g, squared, u, v, tol, limit)
+    def violations(u, v, limit, margin):
+        return _violations_points(p, g, squared, u, v, tol, limit, margin)
 
-    res = _solve_loop(n, m, keys, edge_cost, violations, tol, max_rounds, stats)
+    tree = cKDTree(g)
+
+    def expand(tr, kk):
+        _, nb = tree.query(p[tr], k=kk)
+        return np.repeat(tr, kk) * m + np.asarray(nb, np.int64).reshape(tr.size, kk).ravel()
+
+    res = _solve_loop(n, m, keys, edge_cost, violations, tol, max_rounds, stats, expand=expand)
     if res is None:
         stats.fallback = True
         return fallback(), None, None, stats
     col4row, u, v = res
     return col4row, u, v, stats
+
+
+# --------------------------------------------------------------------------- auction warm start
+@njit(cache=True)
+def _sparse_auction(n, m, indptr, indices, data, price, eps0, eps_final, factor, max_bids):
+    """Epsilon-scaling forward auction on a CSR graph (minimise cost); prices in place.
+
+    Returns the final column of each row, or ``col[0] = -2`` when the bid budget
+    ran out (e.g. no full matching in the graph). Used only to get good duals
+    for the exact shortest-path phase.
+    """
+    owner = np.full(m, -1, np.int64)
+    col = np.full(n, -1, np.int64)
+    stack = np.empty(n, np.int64)
+    eps = eps0
+    bids = 0
+    while True:
+        owner[:] = -1
+        col[:] = -1
+        top = n
+        for t in range(n):
+            stack[t] = n - 1 - t
+        while top > 0:
+            top -= 1
+            i = stack[top]
+            best = _INF
+            second = _INF
+            bj = -1
+            for p in range(indptr[i], indptr[i + 1]):
+                j = indices[p]
+                val = data[p] + price[j]
+                if val < best:
+                    second = best
+                    best = val
+                    bj = j
+                elif val < second:
+                    second = val
+            if bj < 0:
+                col[0] = -2
+                return col
+            if second == _INF:
+                second = best + eps0 * 4.0
+            price[bj] += second - best + eps
+            bids += 1
+            if bids > max_bids:
+                col[0] = -2
+                return col
+            prev = owner[bj]
+            owner[bj] = i
+            col[i] = bj
+            if prev >= 0:
+                col[prev] = -1
+                stack[top] = prev
+                top += 1
+        if eps <= eps_final:
+            break
+        eps = max(eps / factor, eps_final)
+    return col
