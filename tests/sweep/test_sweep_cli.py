@@ -1,0 +1,111 @@
+"""``optform sweep FILE``: configure/run contract, table and JSON output, exit codes."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import textwrap
+
+import pytest
+
+from optform.errors import ScenarioError
+from optform.sweep import ResultStore, load_design
+from optform.sweep import _cli as cli
+
+DESIGN = textwrap.dedent("""
+    [sweep]
+    name = "cli"
+    seeds = 2
+
+    [base]
+    horizon = 5.0
+    gain = 0.5
+    samples = 51
+    [base.topology]
+    name = "ring"
+    n = 4
+    [base.formation]
+    offsets = [0, 1, 2, 3]
+    [base.initial.random]
+    low = 0.0
+    high = 10.0
+    [base.communication]
+    model = "periodic"
+    period = 0.3
+
+    [parameters]
+    "communication.period" = PERIODS
+    """)
+
+
+def _parse(argv, out=None, as_json=False):
+    p = argparse.ArgumentParser()
+    cli.configure(p)
+    args = p.parse_args(argv)
+    args.json, args.out = as_json, out  # added by the top-level CLI
+    return args
+
+
+def _design(tmp_path, periods="[0.3, 0.7]"):
+    f = tmp_path / "d.toml"
+    f.write_text(DESIGN.replace("PERIODS", periods))
+    return f
+
+
+def test_json_output_and_csv(tmp_path, capsys):
+    f = _design(tmp_path)
+    args = _parse([str(f), "--db", str(tmp_path / "r.sqlite"), "--csv",
+                   str(tmp_path / "r.csv"), "--quiet"], as_json=True)
+    assert cli.run(args) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert (info["total"], info["ok"], info["failed"], info["executor"]) == (4, 4, 0, "serial")
+    with open(tmp_path / "r.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert sorted(r["key"] for r in rows) == sorted(c.key for c in load_design(f).cases())
+    # 4 vehicles, floor(5 / tau) surfacings each (zero-order hold, SPEC 3)
+    assert sorted(int(r["surfacings"]) for r in rows) == [28, 28, 64, 64]
+
+
+def test_default_db_under_out_and_rerun_skips(tmp_path, capsys):
+    f = _design(tmp_path)
+    assert cli.run(_parse([str(f), "--quiet"], out=tmp_path / "o")) == 0
+    assert (tmp_path / "o" / "cli.sqlite").is_file()
+    capsys.readouterr()
+    assert cli.run(_parse([str(f), "--quiet"], out=tmp_path / "o")) == 0
+    text = capsys.readouterr().out
+    assert "skipped" in text and "4" in text.split("skipped")[1].split("\n")[0]
+
+
+def test_failed_cases_give_exit_code_1_and_retry(tmp_path, capsys):
+    f = _design(tmp_path, "[0.3, -1.0]")
+    db = tmp_path / "r.sqlite"
+    assert cli.run(_parse([str(f), "--db", str(db), "--quiet", "--executor", "processes",
+                           "--workers", "2", "--batch", "1"])) == 1
+    assert cli.run(_parse([str(f), "--db", str(db), "--quiet", "--retry-failed"],
+                          as_json=True)) == 1
+    out = capsys.readouterr().out.strip().splitlines()[-1]
+    assert json.loads(out)["ran"] == 2  # only the failed cases ran again
+    with ResultStore(db) as st:
+        assert st.counts() == {"ok": 2, "failed": 2}
+
+
+def test_progress_goes_to_stderr(tmp_path, capsys):
+    f = _design(tmp_path)
+    cli.run(_parse([str(f), "--db", str(tmp_path / "r.sqlite")]))
+    cap = capsys.readouterr()
+    assert "[sweep cli] 4/4 cases" in cap.err and "cases/s" in cap.err
+    assert "[sweep" not in cap.out and "total" in cap.out
+
+
+def test_bad_inputs(tmp_path):
+    with pytest.raises(ScenarioError, match="does not exist"):
+        cli.run(_parse([str(tmp_path / "none.toml")]))
+    f = tmp_path / "bad.toml"
+    f.write_text(DESIGN.replace('"communication.period" = PERIODS', '"communication.perod" = [1]'))
+    with pytest.raises(ScenarioError, match="'communication.perod' does not exist"):
+        cli.run(_parse([str(f), "--db", str(tmp_path / "r.sqlite")]))
+    p = argparse.ArgumentParser()
+    cli.configure(p)
+    with pytest.raises(SystemExit):
+        p.parse_args([str(f), "--executor", "threads"])
