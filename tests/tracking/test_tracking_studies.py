@@ -5,8 +5,10 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 
+@pytest.mark.slow
 def test_fig08_ellipse_chase(tmp_path):
     from studies import fig08_ellipse_chase as study
 
@@ -24,6 +26,7 @@ def test_fig08_ellipse_chase(tmp_path):
             > 10 * np.mean(runs["loose/kanayama"]["rms_error_after_settle"]))
 
 
+@pytest.mark.slow
 def test_fig09_target_tracking(tmp_path):
     from studies import fig09_target_tracking as study
 
@@ -35,3 +38,34 @@ def test_fig09_target_tracking(tmp_path):
     # the error rises after the first waypoint turn and then decays again
     rec = runs["samples/kanayama"]["turn_recovery"][0]
     assert rec["peak_error"] > 2 * rec["error_10s_later"]
+
+
+def _check_formation_study(out, tmp_path, name):
+    from PIL import Image
+
+    assert out["all_limits_respected"]
+    for turn in out["kinematic"]["turns"]:
+        # [P] Figs 16-17: the error has a local maximum after each turn
+        assert turn["peak_after"] > 5 * turn["before"]
+    for run in out["vehicles"].values():
+        for turn in run["turns"]:
+            assert turn["peak_after"] > turn["before"]
+    with Image.open(tmp_path / f"{name}.gif") as im:
+        assert im.n_frames > 5
+
+
+def test_fig16_diamond_sawtooth(tmp_path):
+    from studies import fig16_diamond_sawtooth as study
+
+    out = study.main(tmp_path, quick=True)
+    assert out["n_vehicles"] == 4
+    _check_formation_study(out, tmp_path, study.NAME)
+
+
+@pytest.mark.slow
+def test_fig17_hexagon(tmp_path):
+    from studies import fig17_hexagon as study
+
+    out = study.main(tmp_path, quick=True)
+    assert out["n_vehicles"] == 6
+    _check_formation_study(out, tmp_path, study.NAME)
