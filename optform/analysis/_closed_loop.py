@@ -225,8 +225,10 @@ def _sparse_extremes(s, a0: np.ndarray, unpinned: bool) -> tuple[float, float, f
         vals = np.sort(vals)
         lmin = float(vals[1]) if unpinned else float(a0[0] + max(vals[0], 0.0))
         return lmin, lmax, float(vals[1])
+    # non-uniform pinning: the bottom of L + A0 can be tightly clustered (a 10^4 ring
+    # with every 5th vehicle pinned: 8.3 s with ncv=20, 2.9 s with ncv=60)
     vals = spla.eigsh(s.tocsc(), k=1, sigma=-1e-3 * max(gersh, 1.0), which="LM",
-                      return_eigenvectors=False, tol=1e-9, ncv=min(n - 1, 20))
+                      return_eigenvectors=False, tol=1e-8, ncv=min(n - 1, 60))
     return float(vals[0]), lmax, float("nan")
 
 
