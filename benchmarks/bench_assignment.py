@@ -24,6 +24,7 @@ solver time, and the re-solve with a new cost, both through cvxpy's DPP path
 and through the persistent highspy model.
 """
 
+# ruff: noqa: B023  (the timed closures run inside the iteration that defines them)
 from __future__ import annotations
 
 import argparse

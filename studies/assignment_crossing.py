@@ -26,7 +26,8 @@ Measured on 300 seeds: Euclidean 0 crossings on every seed, 36 seeds below
 the CAPT bound (worst separation 0.20 of it); squared 86 seeds with a crossing,
 0 below the bound (worst 1.12 of it); bottleneck 103 seeds with a crossing,
 16 below the bound (worst 0.20), mean longest trip 0.48 against 0.51
-(squared) and 0.57 (Euclidean). The JSON has the per-cost statistics (mean crossings, fraction of seeds below
+(squared) and 0.57 (Euclidean). The JSON has the per-cost statistics (mean
+crossings, fraction of seeds below
 the bound, worst ratio of separation to bound, mean longest trip, mean total).
 """
 
@@ -95,7 +96,8 @@ def main(out_dir="optform-out/studies", quick=False) -> dict:
         res, pg = run_seed(s)
         for name in COSTS:
             per[name].append(res[name])
-        if example is None and res["euclidean"]["ratio"] < 1 and res["squared (CAPT)"]["crossings"] > 0:
+        if (example is None and res["euclidean"]["ratio"] < 1
+                and res["squared (CAPT)"]["crossings"] > 0):
             example = (s, pg)
     stats = {}
     for name, rows in per.items():
@@ -121,7 +123,8 @@ def main(out_dir="optform-out/studies", quick=False) -> dict:
             ax.plot([p[i, 0], gs[i, 0]], [p[i, 1], gs[i, 1]], "-", color=f"C{i % 10}")
         ax.plot(p[:, 0], p[:, 1], "ko", ms=4, label="start")
         ax.plot(g[:, 0], g[:, 1], "rs", ms=4, label="slot")
-        ax.set_title(f"{name} (seed {s})\nsep/bound {min_separation(p, gs) / (min(min_pairwise(p), min_pairwise(g)) / np.sqrt(2)):.2f}",
+        bound = min(min_pairwise(p), min_pairwise(g)) / np.sqrt(2)
+        ax.set_title(f"{name} (seed {s})\nsep/bound {min_separation(p, gs) / bound:.2f}",
                      fontsize=9)
         ax.set_aspect("equal")
     axes[0].legend(fontsize=7)

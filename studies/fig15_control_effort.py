@@ -89,7 +89,8 @@ def main(out_dir="optform-out/studies", quick=False) -> dict:
                 ax.set_ylabel("u")
             ax.legend(fontsize=7)
         numbers["setups"][name] = res
-    fig.suptitle(f"Fig. 15: control effort, u = -K(L+A0)(x - x_f), K = {GAIN}, x_d = {X_D.tolist()}")
+    fig.suptitle(f"Fig. 15: control effort, u = -K(L+A0)(x - x_f), K = {GAIN}, "
+                 f"x_d = {X_D.tolist()}")
     fig.tight_layout()
     return write_outputs("fig15_control_effort", out_dir, numbers, fig)
 

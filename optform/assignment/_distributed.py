@@ -77,7 +77,6 @@ def distributed_auction(cost, adjacency, learn_round=None, eps=None, max_rounds=
     adj = adj | adj.T
     np.fill_diagonal(adj, False)
     nbrs = [np.concatenate([[i], np.nonzero(adj[i])[0]]) for i in range(n)]
-    edges = int(adj.sum())
     from scipy.sparse.csgraph import shortest_path
 
     hops = shortest_path(adj.astype(float), unweighted=True)

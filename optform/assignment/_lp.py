@@ -13,7 +13,8 @@ solvers (CLARABEL) return the centre of the optimal face on ties (``Q = 1/3``
 on the 3-way tie of Fig. 14) and near-integer values otherwise. The result is
 turned into a permutation by a matching *inside the support* of ``Q`` (the
 pairs with ``Q_ij`` above a tolerance): by complementary slackness every such
-pair is tight, so any full matching of the support is optimal (SPEC 6) when the problem is square; among those we take the one
+pair is tight, so any full matching of the support is optimal (SPEC 6) when
+the problem is square; among those we take the one
 with the largest ``sum Q_ij``. For a rectangular problem that is not enough
 (a slot whose dual is negative must stay covered, and a matching of the
 support can leave it out: seen on an 8 x 9 integer instance, cost 3 against the
@@ -115,7 +116,7 @@ class AssignmentLP:
         self.solves = 0
 
     def solve(self, cost):
-        """Solve for an ``(n, m)`` cost matrix (finite on the mask); return ``(row_ind, col_ind)``."""
+        """Solve for an ``(n, m)`` cost matrix (finite on the mask): ``(row_ind, col_ind)``."""
         t0 = time.perf_counter()
         c = np.asarray(cost, dtype=float)[self.rows, self.cols]
         if self.solves > 0 and self.resolve == "highspy":

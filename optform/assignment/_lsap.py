@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment as _scipy_lsa
 
-from ..errors import InfeasibleError, InvalidParameterError, NonFiniteError, ShapeMismatchError
 from .._validation import check_choice, describe
+from ..errors import InfeasibleError, InvalidParameterError, NonFiniteError, ShapeMismatchError
 
 __all__ = ["linear_sum_assignment", "METHODS", "AUTO_SPARSE_MIN"]
 
@@ -143,7 +143,8 @@ def linear_sum_assignment(cost, maximize: bool = False, method: str = "lp", solv
             raise _translate(exc) from None
     check_choice("method", method, METHODS)
     if solver is not None and method != "lp":
-        raise InvalidParameterError(f"solver={solver!r} is invalid: only method='lp' takes a solver")
+        raise InvalidParameterError(
+            f"solver={solver!r} is invalid: only method='lp' takes a solver")
     a = _validated(cost, bool(maximize))
     n, m = a.shape
     if n == 0 or m == 0:

@@ -129,7 +129,8 @@ def _learn_rounds(n, known, graph):
     if not np.isfinite(hops).all():
         bad = int(np.nonzero(~np.isfinite(hops))[0][0])
         raise DisconnectedGraphError(
-            f"vehicle {bad} cannot learn the slots: no path in graph from a vehicle that knows them "
+            f"vehicle {bad} cannot learn the slots: no path in graph from a vehicle that "
+            "knows them "
             f"(known={describe(known)})"
         )
     return hops.astype(int), adj
@@ -220,7 +221,8 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
 
         if method not in ("auto", "lsa"):
             raise InvalidParameterError(
-                f"method={method!r} is invalid with objective='bottleneck': expected 'auto' or 'lsa'"
+                f"method={method!r} is invalid with objective='bottleneck': "
+                "expected 'auto' or 'lsa'"
             )
         c = cost_matrix(p, g, cost)
         d = c if not squared else np.sqrt(c)

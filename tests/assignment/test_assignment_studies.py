@@ -31,9 +31,13 @@ def test_min_separation_against_sampling_and_capt_bound():
     rng = np.random.default_rng(0)
     p, g = rng.random((5, 2)), rng.random((5, 2))
     ts = np.linspace(0, 1, 20001)
-    sampled = min(np.linalg.norm(((1 - s) * p[:, None] + s * g[:, None])
-                                 - ((1 - s) * p[None] + s * g[None]), axis=-1)[np.triu_indices(5, 1)].min()
-                  for s in ts[::50])
+    iu = np.triu_indices(5, 1)
+
+    def gap(s):
+        x = (1 - s) * p + s * g
+        return np.linalg.norm(x[:, None] - x[None], axis=-1)[iu].min()
+
+    sampled = min(gap(s) for s in ts[::50])
     assert min_separation(p, g) <= sampled + 1e-12
     assert min_separation(p, g) == pytest.approx(sampled, abs=1e-3)
     for seed in range(5):

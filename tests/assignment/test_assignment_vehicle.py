@@ -191,7 +191,7 @@ def test_assign_bad_inputs():
         assign([[0.0, 1.0]], [1.0])
     with pytest.raises(InvalidParameterError, match="at least one vehicle must know"):
         assign([0.0, 1.0], [1.0, 2.0], known=np.zeros(2, bool))
-    with pytest.raises(InvalidParameterError, match="known=.* is invalid: expected vehicle indices"):
+    with pytest.raises(InvalidParameterError, match="known=.* is invalid: expected vehicle"):
         assign([0.0, 1.0], [1.0, 2.0], known=[5])
     with pytest.raises(InvalidParameterError, match="method='lp' is invalid with objective"):
         assign([0.0, 1.0], [1.0, 2.0], objective="bottleneck", method="lp")
