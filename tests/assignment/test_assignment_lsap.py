@@ -178,3 +178,18 @@ def test_sparse_solver_larger_geometric_instances():
         for metric in ("euclidean", "sqeuclidean"):
             c = cdist(p, g, metric)
             _check_same_optimum(c, "sparse", None)
+
+
+def test_rectangular_support_rounding_counterexample():
+    # Found by the seeded cross-check: CLARABEL's interior solution of this 8 x 9 LP has a
+    # support containing a full matching of cost 3 while the optimum is 2 (a slot with a
+    # negative dual can be left out). Rounding by the cheapest matching of the support fixes it.
+    c = np.array([[4, 3, 2, 3, 1, 0, 4, 2, 0], [0, 4, 3, 0, 2, 1, 4, 4, 1],
+                  [0, 4, 1, 0, 3, 4, 1, 3, 4], [3, 1, 3, 2, 0, 1, 4, 0, 2],
+                  [1, 0, 4, 1, 1, 2, 1, 0, 4], [3, 4, 2, 2, 4, 0, 4, 1, 3],
+                  [3, 1, 1, 1, 4, 4, 1, 0, 4], [3, 3, 2, 1, 3, 2, 4, 4, 3]], dtype=float)
+    r0, c0 = scipy_lsa(c)
+    assert c[r0, c0].sum() == 2.0
+    lp = AssignmentLP(8, 9, solver="CLARABEL")
+    _, col = lp.solve(c)
+    assert c[np.arange(8), col].sum() == 2.0
