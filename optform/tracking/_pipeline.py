@@ -20,7 +20,7 @@ import numpy as np
 
 from .._validation import as_float_array, check_positive, describe
 from ..errors import InvalidParameterError, OptformWarning, ShapeMismatchError
-from ._controllers import NMPC, HandPosition, Kanayama
+from ._controllers import HandPosition
 from ._unicycle import Unicycle, rk4_step_expr, saturate_expr
 
 __all__ = ["ReferenceLimitWarning", "TrackingResult", "track", "track_kinematic"]
@@ -351,7 +351,12 @@ def track(reference, initial_states, model: Unicycle | None = None, controller=N
     model : Unicycle, optional
         Vehicle model and limits (default ``Unicycle()``).
     controller : HandPosition, Kanayama or NMPC, optional
-        Tracking law (default ``HandPosition()``).
+        Tracking law (default ``HandPosition()``). Any hashable strategy with a
+        CasADi-symbolic ``law(states (3, N), ref) -> (2, N)`` (``ref`` holds
+        columns ``pos``, ``vel``, ``speed``, ``heading``, ``turn_rate``) runs on the
+        compiled path; one with ``solver()`` (returning an object with
+        ``solve(states, rpos, rvel, limits, uprev)``, ``dt`` and ``horizon``) is
+        stepped like the NMPC.
     t_end : float
         Final time (s), > t0.
     dt : float
@@ -393,10 +398,11 @@ def track(reference, initial_states, model: Unicycle | None = None, controller=N
     controller = HandPosition() if controller is None else controller
     if not isinstance(model, Unicycle):
         raise InvalidParameterError(f"model={describe(model)} is invalid: expected a Unicycle")
-    if not isinstance(controller, HandPosition | Kanayama | NMPC):
+    closed_form = callable(getattr(controller, "law", None))
+    if not closed_form and not callable(getattr(controller, "solver", None)):
         raise InvalidParameterError(
-            f"controller={describe(controller)} is invalid: expected HandPosition, Kanayama "
-            "or NMPC")
+            f"controller={describe(controller)} is invalid: expected HandPosition, Kanayama, "
+            "NMPC, or a strategy with a symbolic law(states, ref) or a solver() method")
     dt = check_positive("dt", dt)
     t0 = float(as_float_array("t0", t0, ndim=0))
     t_end = float(as_float_array("t_end", t_end, ndim=0))
@@ -416,19 +422,20 @@ def track(reference, initial_states, model: Unicycle | None = None, controller=N
     speed = np.hypot(vel[..., 0], vel[..., 1])
     heading = np.arctan2(vel[..., 1], vel[..., 0])
     turn = _turn_rates(vel, acc, dt)
-    if isinstance(controller, Kanayama):
-        slow = speed <= controller.min_reference_speed
+    min_speed = getattr(controller, "min_reference_speed", None)
+    if min_speed is not None:
+        slow = speed <= min_speed
         if slow.any():
             k, i = np.argwhere(slow)[0]
             raise InvalidParameterError(
-                f"Kanayama needs a moving reference (v_r > 0): vehicle {i} has reference speed "
-                f"{speed[k, i]:.3g} m/s <= min_reference_speed={controller.min_reference_speed:g} "
+                f"{type(controller).__name__} needs a moving reference (v_r > 0): vehicle {i} "
+                f"has reference speed {speed[k, i]:.3g} m/s <= min_reference_speed={min_speed:g} "
                 f"at t={times[k]:.4g} s; its heading is undefined there. Use HandPosition "
                 "for references that stop (e.g. a formation that settles)")
-    _warn_limits(speed, turn, lim, times, isinstance(controller, Kanayama))
+    _warn_limits(speed, turn, lim, times, bool(getattr(controller, "needs_turn_rate", False)))
 
     stats: dict = {}
-    if isinstance(controller, NMPC):
+    if not closed_form:
         states, controls, raw = _run_nmpc(f, controller, model, x0, lim, times, pos, vel, dt,
                                           stats)
     else:
@@ -477,7 +484,7 @@ def _make_result(times, states, controls, raw, pos, vel, model, controller, lim,
         model=model, controller=controller, dt=dt, stats=stats)
 
 
-def _run_nmpc(f, ctrl: NMPC, model: Unicycle, x0, lim, times, pos, vel, dt, stats):
+def _run_nmpc(f, ctrl, model: Unicycle, x0, lim, times, pos, vel, dt, stats):
     every = int(round(ctrl.dt / dt))
     if every < 1 or abs(every * dt - ctrl.dt) > 1e-9 * ctrl.dt:
         raise InvalidParameterError(
@@ -495,6 +502,7 @@ def _run_nmpc(f, ctrl: NMPC, model: Unicycle, x0, lim, times, pos, vel, dt, stat
     u_prev = np.column_stack([np.clip(np.hypot(vel[0, :, 0], vel[0, :, 1]), lim[0], lim[1]),
                               np.zeros(n)])
     cache: dict[float, tuple] = {}
+    solve_times: list[float] = []
 
     def ref_at(t):
         if t <= t_last:
@@ -517,21 +525,24 @@ def _run_nmpc(f, ctrl: NMPC, model: Unicycle, x0, lim, times, pos, vel, dt, stat
                 else:
                     p, v = ref_at(tj)
                 rp[:, :, j], rv[:, :, j] = p, v
-            u_raw = solver.solve(x, rp, rv, lim, u_prev)
+            t_solve = time.perf_counter()
+            u_raw = np.asarray(solver.solve(x, rp, rv, lim, u_prev), dtype=float)
+            solve_times.append(time.perf_counter() - t_solve)
             u = np.column_stack([np.clip(u_raw[:, 0], lim[0], lim[1]),
                                  np.clip(u_raw[:, 1], -lim[2], lim[2])])
             u_prev = u
         states[k], controls[k], raw[k] = x, u, u_raw
         if k < T - 1:
             x = np.asarray(step(x.T, u.T, dt)).T
-    st = np.asarray(solver.solve_times)
+    st = np.asarray(solve_times)
+    iterations = getattr(solver, "iterations", [])
     stats.update({
         "nmpc_solves": int(st.size),
         "nmpc_solve_time_mean_s": float(st.mean()) if st.size else float("nan"),
         "nmpc_solve_time_max_s": float(st.max()) if st.size else float("nan"),
         "nmpc_solve_time_per_vehicle_mean_s": float(st.mean() / n) if st.size else float("nan"),
-        "nmpc_iterations_mean": float(np.mean(solver.iterations)) if solver.iterations else 0.0,
-        "nmpc_failures": int(solver.failures),
+        "nmpc_iterations_mean": float(np.mean(iterations)) if len(iterations) else float("nan"),
+        "nmpc_failures": int(getattr(solver, "failures", 0)),
         "nmpc_resolve_every_steps": every,
     })
     return states, controls, raw
@@ -584,6 +595,7 @@ def track_kinematic(reference, model: Unicycle | None = None, controller=None, *
     Examples
     --------
     >>> import numpy as np
+    >>> from optform.tracking import Kanayama
     >>> circle = lambda t: (np.array([[np.cos(t), np.sin(t)]]),
     ...                     np.array([[-np.sin(t), np.cos(t)]]))
     >>> res = track_kinematic(circle, Unicycle(s_max=2.0, omega_max=3.0),

@@ -305,3 +305,27 @@ def test_with_the_kinematic_engine():
     assert res.limits_respected
     fe = res.formation_error(lambda t: sc.formation.positions(t))
     assert fe[-1] < 0.1 * fe[0]
+
+
+@dataclasses.dataclass(frozen=True)
+class PurePursuitToPoint:
+    """A user strategy: head straight at the reference at constant speed (symbolic law)."""
+
+    speed: float = 1.0
+    gain: float = 3.0
+
+    def law(self, states, ref):
+        import casadi as ca
+
+        bearing = ca.atan2(ref["pos"][1, :] - states[1, :], ref["pos"][0, :] - states[0, :])
+        err = ca.atan2(ca.sin(bearing - states[2, :]), ca.cos(bearing - states[2, :]))
+        return ca.vertcat(self.speed + 0 * err, self.gain * err)
+
+
+def test_user_strategy_runs_on_the_compiled_path():
+    # a stationary target: pure pursuit at 1 m/s reaches it from 3 m in about 3 s
+    ref = lambda t: (np.array([[3.0, 0.0]]), np.zeros((1, 2)))  # noqa: E731
+    res = track(ref, [[0.0, 0.0, 0.0]], Unicycle(s_max=1.0, omega_max=3.0), PurePursuitToPoint(),
+                t_end=2.5, dt=0.01)
+    np.testing.assert_allclose(res.error[:, 0], 3.0 - res.t, atol=1e-9)  # straight at it
+    assert res.limits_respected
