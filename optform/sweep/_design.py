@@ -16,7 +16,7 @@ A design file is TOML::
 
     [parameters]
     "communication.period" = [0.1, 0.2, 0.4]              # explicit values
-    gain = { low = 0.2, high = 1.0, num = 5 }             # grid: num points (log = true for geometric)
+    gain = { low = 0.2, high = 1.0, num = 5 }             # grid: num points (log = true: geometric)
     "topology.name" = ["ring", "path", "star"]
 
 A parameter is a dotted path into the scenario dict (``"gain"``,

@@ -232,6 +232,11 @@ class Dask:
         is resubmitted, up to this many times in all.
     window : int, optional
         Tasks in flight at once (default 8 per worker).
+    start_method : {"spawn", "forkserver", "fork"}, optional
+        How a LocalCluster starts its worker processes (dask's
+        ``distributed.worker.multiprocessing-method``; default: dask's, "spawn").
+        "fork" starts workers that already hold the loaded engine, several
+        seconds sooner on this machine, but forks a process that runs threads.
     """
 
     scheduler: str | None = None
@@ -239,6 +244,7 @@ class Dask:
     timeout: float = 10.0
     max_attempts: int = 3
     window: int | None = None
+    start_method: str | None = None
     name = "dask"
 
     def __post_init__(self):
@@ -249,6 +255,11 @@ class Dask:
             raise InvalidParameterError(
                 f"scheduler={describe(self.scheduler)} is invalid: expected an address like "
                 "'tcp://127.0.0.1:8786'")
+        if self.start_method is not None and self.start_method not in (
+                "spawn", "forkserver", "fork"):
+            raise InvalidParameterError(
+                f"start_method={describe(self.start_method)} is invalid: expected 'spawn', "
+                "'forkserver' or 'fork'")
         if isinstance(self.timeout, bool) or not isinstance(self.timeout, int | float) \
                 or not self.timeout > 0:
             raise InvalidParameterError(
@@ -265,7 +276,12 @@ class Dask:
         if self.scheduler is None:
             import warnings
 
-            with warnings.catch_warnings():  # the scheduler's HTTP port: any free one is fine
+            import dask
+
+            cfg = {} if self.start_method is None else {
+                "distributed.worker.multiprocessing-method": self.start_method}
+            with warnings.catch_warnings(), dask.config.set(cfg):
+                # the scheduler's HTTP port: any free one is fine
                 warnings.filterwarnings("ignore", message="Port .* is already in use")
                 cluster = distributed.LocalCluster(
                     n_workers=self.n_workers, threads_per_worker=1, processes=True,

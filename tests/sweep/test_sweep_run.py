@@ -211,6 +211,7 @@ def test_bad_design_and_db_arguments(tmp_path):
     (lambda: Processes(max_attempts=0), "max_attempts=0 is invalid"),
     (lambda: Dask(timeout=0), "timeout=0 is invalid"),
     (lambda: Dask(scheduler=""), "scheduler='' is invalid"),
+    (lambda: Dask(start_method="thread"), "start_method='thread' is invalid"),
     (lambda: executor_from_name(None), "executor=None is not known"),
 ])
 def test_bad_executor_arguments(factory, match):
