@@ -255,6 +255,9 @@ def closed_loop(topology, law="displacement", formation=None, pinning=None) -> C
     a0 = _pinning(pinning, n, law_obj.default_pinned)
     unpinned = not np.any(a0 > 0)
     if unpinned:
+        if n == 1:
+            raise DisconnectedGraphError(
+                "a single unpinned vehicle has no closed loop (M = 0): pin it (pinning > 0)")
         if not topology.is_connected():
             kind = ("has no directed spanning tree (no vehicle's information reaches all "
                     "others)" if topology.directed else "is disconnected")

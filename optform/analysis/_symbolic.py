@@ -104,7 +104,8 @@ def symbolic_lyapunov(topology, gain=1.0, pinning=None, law="displacement", form
         expr = ca.mtimes([e.T, ca.DM(p), e])
     elif v == "paper":
         if loop.law != "transformed":
-            raise FormationError("v='paper' is eq 16 of the transformed law: pass law='transformed'")
+            raise FormationError(
+                "v='paper' is eq 16 of the transformed law: pass law='transformed'")
         x_f = _dense_x_f(formation, n, axis)
         x = e + ca.DM(x_f)
         p = m - np.diag(a0)  # P = R L R^-1

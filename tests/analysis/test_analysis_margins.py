@@ -9,6 +9,8 @@ Directed cycle (i listens to i+1): eig L = 1 - exp(2 pi i k / n).
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from threadpoolctl import threadpool_limits
 
 from optform.analysis import (
@@ -250,3 +252,39 @@ def test_unknown_law_and_method():
 def test_not_a_topology():
     with pytest.raises(FormationError, match="expected an optform.graphs.Topology"):
         margins(sp.eye(3))
+
+
+def _rho(mat, tau, gain):
+    return np.abs(np.linalg.eigvals(np.eye(mat.shape[0]) - tau * gain * mat)).max()
+
+
+def test_mixed_sign_weighted_uses_complex_path_and_warns():
+    from optform.errors import OptformWarning
+
+    x_f = [1.0, 2.0, 3.0, -0.5]
+    with pytest.warns(OptformWarning, match="mixed-sign formation"):
+        m = margins(complete(4), gain=0.9, law="weighted", formation=x_f, pinning=np.ones(4))
+    assert not m.real_spectrum
+    with pytest.warns(OptformWarning):
+        mat = closed_loop(complete(4), "weighted", x_f, np.ones(4)).matrix(sparse=False)
+    assert _rho(mat, 0.999 * m.max_sampling_period, 0.9) < 1
+    assert _rho(mat, 1.001 * m.max_sampling_period, 0.9) > 1
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(3, 8), st.integers(0, 10_000), st.floats(0.1, 3.0))
+def test_sampling_margin_brute_force_random_digraphs(n, seed, gain):
+    # random directed graph + a pinned vehicle reaching everyone: tau* is where the
+    # spectral radius of I - tau K M crosses 1 (checked by brute force on both sides)
+    gen = np.random.default_rng(seed)
+    a = (gen.random((n, n)) < 0.4).astype(float)
+    np.fill_diagonal(a, 0)
+    for i in range(1, n):
+        a[i, i - 1] = 1.0  # a chain 0 <- 1 <- ... keeps every vehicle informed by 0
+    g = Topology.from_adjacency(a, directed=True)
+    pin = np.zeros(n)
+    pin[0] = 1.0
+    m = margins(g, gain=gain, pinning=pin)
+    mat = closed_loop(g, pinning=pin).matrix(sparse=False)
+    assert _rho(mat, 0.999 * m.max_sampling_period, gain) < 1
+    assert _rho(mat, 1.001 * m.max_sampling_period, gain) > 1
