@@ -103,9 +103,14 @@ def envelope_ratio(t, err) -> float:
     return float(late / mid) if mid > 0 else float("inf")
 
 
-def _initial_error(loop: ClosedLoop, rng) -> np.ndarray:
+def _axis_matrix(loop: ClosedLoop, k: int, sparse: bool = True):
+    """``M`` of axis ``k`` (the laws without ``c`` share one ``M`` on every axis)."""
+    return loop.matrix(k if loop.directions is not None else 0, sparse=sparse)
+
+
+def _initial_error(loop: ClosedLoop, dims: int, rng) -> np.ndarray:
     gen = make_rng(rng)
-    e0 = gen.standard_normal((loop.n, loop.axes))
+    e0 = gen.standard_normal((loop.n, dims))
     return e0 / np.linalg.norm(e0)
 
 
@@ -125,7 +130,7 @@ def _check_sampling(margins, loop: ClosedLoop, points, e0, projectors, factor):
         res = optform.simulate(sc)
     err = np.asarray(res.positions) - np.asarray(res.references)  # (T, N, d)
     norms = np.sqrt(sum(np.sum(projectors[k](err[:, :, k]) ** 2, axis=-1)
-                        for k in range(loop.axes)))
+                        for k in range(len(projectors))))
     return np.asarray(res.t), norms, tau
 
 
@@ -134,8 +139,8 @@ def _check_delay(margins, loop: ClosedLoop, e0, projectors, factor):
     horizon = 250 * margins.delay_margin
     total = 0.0
     t_out = None
-    for k in range(loop.axes):
-        t, e = simulate_delay(loop.matrix(k), margins.gain, d, e0[:, k], horizon,
+    for k in range(len(projectors)):
+        t, e = simulate_delay(_axis_matrix(loop, k), margins.gain, d, e0[:, k], horizon,
                               steps_per_delay=32, every=8)
         total = total + np.sum(projectors[k](e) ** 2, axis=-1)
         t_out = t
@@ -146,17 +151,19 @@ def check_margins(margins, loop: ClosedLoop, formation=None, rng=None) -> Margin
     """Simulate at 0.98x and 1.02x of ``tau*`` and ``d*``; warn loudly on disagreement."""
     if loop.n > CHECK_LIMIT:
         return MarginCheck((), (f"N = {loop.n} > {CHECK_LIMIT}: too large to simulate",))
-    points = np.zeros((loop.n, loop.axes))
+    points = np.zeros((loop.n, 1))
     if formation is not None:
         from ._closed_loop import _formation_points
 
         points = _formation_points(formation, loop.n)
     rng = make_rng(rng)
-    e0 = _initial_error(loop, rng)
+    dims = points.shape[1]
+    e0 = _initial_error(loop, dims, rng)
     if loop.unpinned:
-        projectors = [zero_mode_projector(loop.matrix(k, sparse=False)) for k in range(loop.axes)]
+        projectors = [zero_mode_projector(_axis_matrix(loop, k, sparse=False))
+                      for k in range(dims)]
     else:
-        projectors = [lambda e: np.asarray(e, dtype=float)] * loop.axes
+        projectors = [lambda e: np.asarray(e, dtype=float)] * dims
     sides, skipped = [], []
     for factor in (0.98, 1.02):
         stable = factor < 1

@@ -288,3 +288,27 @@ def test_sampling_margin_brute_force_random_digraphs(n, seed, gain):
     mat = closed_loop(g, pinning=pin).matrix(sparse=False)
     assert _rho(mat, 0.999 * m.max_sampling_period, gain) < 1
     assert _rho(mat, 1.001 * m.max_sampling_period, gain) > 1
+
+
+def test_check_detects_a_wrong_margin():
+    # a margin 10 % too large must be contradicted by the simulation (and warn loudly)
+    import dataclasses
+
+    from optform.analysis._check import check_margins
+    from optform.errors import OptformWarning
+
+    g = ring(6)
+    m = margins(g, gain=0.5)
+    wrong = dataclasses.replace(m, max_sampling_period=1.1 * m.max_sampling_period,
+                                delay_margin=1.1 * m.delay_margin)
+    with pytest.warns(OptformWarning, match="SIMULATION DISAGREES"):
+        report = check_margins(wrong, closed_loop(g), rng=0)
+    assert not report.agrees
+    bad = {(s.margin, s.factor) for s in report.sides if not s.agrees}
+    assert ("max_sampling_period", 0.98) in bad and ("delay_margin", 0.98) in bad
+
+
+def test_check_two_dimensional_formation():
+    pts = np.c_[np.linspace(1, 2, 5), np.linspace(1, 9, 5)]
+    m = margins(ring(5), law="transformed", formation=pts, check=True, rng=0)
+    assert m.check.agrees and len(m.check.sides) == 4
