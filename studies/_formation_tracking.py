@@ -54,6 +54,7 @@ def run(name: str, offsets: np.ndarray, out_dir, quick: bool, seed: int, shape: 
                           rng.uniform(-np.pi, np.pi, n)])
     desired = sc.formation.positions
     turns = PATH.turn_times(horizon)
+    turns = turns[turns < horizon]
     runs, warned = {}, {}
     for cname, ctrl in (("hand_position", HandPosition(look_ahead=0.2, gain=1.0)),
                         ("kanayama", Kanayama())):

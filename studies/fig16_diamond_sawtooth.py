@@ -23,8 +23,14 @@ lag (they must turn through the sawtooth's 56 degree heading change at
 never reaches zero" holds only in the sense that every turn disturbs it; with
 the sound DFJ rule the error between turns falls far below the peaks (the
 kinematic error just before each turn is reported in the JSON). The turn peaks
-differ from turn to turn because the phase of the surfacing schedule relative
-to the turn instant differs.
+differ from turn to turn (full run: 0.27, 0.46, 0.65, 0.14, 0.33 m) because,
+once converged, every vehicle surfaces at its clamp tau_max = 0.99/(K M_ii) =
+0.66 s, so the delay d from a turn to the next surfacing shifts by -(15 mod
+0.66) = -0.48 s (mod 0.66) from turn to turn; the peaks follow
+sqrt(N) |change of x_f'| d = 1.07 d with d = 0.25, 0.43, 0.61, 0.13, 0.31 s.
+Tracking error with unicycles (full run): Kanayama 0.004 m between turns and
+0.75-1.13 m peaks; the hand-position law sits at its look-ahead offset
+(formation error sqrt(N) l = 0.4 m) with 0.59-1.01 m peaks.
 """
 
 from __future__ import annotations
