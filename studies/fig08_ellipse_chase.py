@@ -24,10 +24,15 @@ hand-position law keeps its look-ahead offset l = 0.2 m by design. Agrees: with
 the tight steering limit the vehicles cannot follow the ends of the ellipse;
 the error rises there on every lap (Kanayama from ~3e-4 m to 0.17 m, the
 hand-position law from 0.20 to 0.28 m) and falls again on the flanks ("not
-always identical"). Beyond the paper: NMPC (horizon 1.5 s, re-solved at 10 Hz)
-catches later than Kanayama (its velocity-matching term competes with closing
-a 10 m gap inside a short horizon) and shows a small 10 Hz ripple from the held
-control. Limits are checked on every step of every run; time saturated is
+always identical"). Beyond the paper: the NMPC needs a long enough horizon for
+the chase. With 15 intervals of 0.1 s (1.5 s look-ahead) the two vehicles that
+start facing away from their references get stuck: turning round takes about
+pi / omega_max = 3.1 s, so inside 1.5 s no plan that turns pays off and ipopt
+returns a creeping local plan that the warm start keeps (their errors are
+still 8-10 m at t = 10 s, Kanayama's 0.6 m). With 15 intervals of 0.2 s (3 s,
+re-solved at 5 Hz, used here) they are caught by t = 15 s, still later than
+Kanayama for one vehicle, and then track to ~1e-4 m with a small ripple from the
+held control. Limits are checked on every step of every run; time saturated is
 reported per vehicle.
 The kinematic reference is sampled exactly: x(t) = x_f(t) + V exp(-K Lambda t)
 V^T e0 (M = L + A0 symmetric), checked against ``Result.positions_at``.
@@ -112,7 +117,7 @@ def main(out_dir="optform-out/studies", quick: bool = False) -> dict:
     controllers = {"hand_position": HandPosition(look_ahead=0.2, gain=1.0),
                    "kanayama": Kanayama()}
     if not quick:
-        controllers["nmpc"] = NMPC(horizon=15, dt=0.1)
+        controllers["nmpc"] = NMPC(horizon=15, dt=0.2)  # 3 s look-ahead (see docstring)
     runs, warned = {}, {}
     for label, model in (("loose", loose), ("tight", tight)):
         for name, ctrl in controllers.items():

@@ -202,6 +202,12 @@ class NMPC:
     limits exactly. The problem is re-solved every ``dt`` (the control is held
     in between) and warm-started from the previous plan shifted by one interval.
 
+    The look-ahead ``horizon * dt`` must cover the manoeuvres the chase needs:
+    a vehicle facing away from its reference needs about ``pi / omega_max`` to
+    turn round, and with a shorter look-ahead no turning plan pays off inside
+    the horizon, so the solver can return a creeping local plan that the warm
+    start keeps (seen in ``studies/fig08_ellipse_chase``).
+
     Parameters
     ----------
     horizon : int
