@@ -312,3 +312,13 @@ def test_check_two_dimensional_formation():
     pts = np.c_[np.linspace(1, 2, 5), np.linspace(1, 9, 5)]
     m = margins(ring(5), law="transformed", formation=pts, check=True, rng=0)
     assert m.check.agrees and len(m.check.sides) == 4
+
+
+def test_delay_integrator_matches_method_of_steps_polynomials():
+    # z' = -a z(t - d), z = 1 on [-d, 0]: exact z on [0, 3d] by the method of steps
+    a, d = 0.8, 0.5
+    t, z = simulate_delay([[1.0]], a, d, [1.0], horizon=3 * d, steps_per_delay=64)
+    z = z[:, 0]
+    exact = 1 - a * t + a ** 2 * np.clip(t - d, 0, None) ** 2 / 2 \
+        - a ** 3 * np.clip(t - 2 * d, 0, None) ** 3 / 6
+    assert np.abs(z - exact).max() < 1e-5
