@@ -335,8 +335,8 @@ def _warn_limits(speed, turn_rate, lim, times, check_turn: bool):
                 ReferenceLimitWarning, stacklevel=3)
 
 
-def track(reference, initial_states, model: Unicycle | None = None, controller=None, *,
-          t_end: float, dt: float = 0.01, t0: float = 0.0) -> TrackingResult:
+def track(reference, initial_states, model: Unicycle | None = None, controller=None,
+          t_end: float | None = None, dt: float = 0.01, *, t0: float = 0.0) -> TrackingResult:
     """Simulate unicycles chasing a reference trajectory (the two-layer scheme, [P] Figs 5-6).
 
     Parameters
@@ -357,8 +357,10 @@ def track(reference, initial_states, model: Unicycle | None = None, controller=N
         compiled path; one with ``solver()`` (returning an object with
         ``solve(states, rpos, rvel, limits, uprev)``, ``dt`` and ``horizon``) is
         stepped like the NMPC.
-    t_end : float
-        Final time (s), > t0.
+    t_end : float, optional
+        Final time (s), > t0. Required unless the reference carries its times
+        (``reference.t``, ``reference.times`` or ``reference.t_end``, as a
+        kinematic Result does).
     dt : float
         Fixed step (s); controls are held over each step (zero-order hold).
     t0 : float
@@ -404,6 +406,8 @@ def track(reference, initial_states, model: Unicycle | None = None, controller=N
             f"controller={describe(controller)} is invalid: expected HandPosition, Kanayama, "
             "NMPC, or a strategy with a symbolic law(states, ref) or a solver() method")
     dt = check_positive("dt", dt)
+    if t_end is None:
+        t_end = _default_t_end(reference)
     t0 = float(as_float_array("t0", t0, ndim=0))
     t_end = float(as_float_array("t_end", t_end, ndim=0))
     if not t_end > t0:
@@ -570,7 +574,8 @@ def _default_t_end(reference):
     if t_end is not None:
         return float(t_end)
     raise InvalidParameterError(
-        "t_end was not given and the reference has no t/times/t_end attribute: expected t_end")
+        "t_end was not given and the reference has no t/times/t_end attribute: expected "
+        "t_end (s)")
 
 
 def track_kinematic(reference, model: Unicycle | None = None, controller=None, *,

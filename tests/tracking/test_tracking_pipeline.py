@@ -329,3 +329,12 @@ def test_user_strategy_runs_on_the_compiled_path():
                 t_end=2.5, dt=0.01)
     np.testing.assert_allclose(res.error[:, 0], 3.0 - res.t, atol=1e-9)  # straight at it
     assert res.limits_respected
+
+
+def test_positional_call_form_and_t_end_from_reference():
+    ref, _ = sawtooth_reference()  # has .t (its knots), like a kinematic Result
+    a = track(ref, X0, Unicycle(s_max=1.5), HandPosition(), 12.0, 0.05)
+    b = track(ref, X0, Unicycle(s_max=1.5), HandPosition(), dt=0.05)
+    np.testing.assert_array_equal(a.states, b.states)
+    with pytest.raises(InvalidParameterError, match="t_end was not given"):
+        track(sine_formation(), X0)
