@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -138,7 +139,10 @@ def _timetable(ticks_period, ticks_offset, unit, n, horizon):
     ticks = off[veh] + k * ticks_period[veh]
     ticks = np.r_[np.zeros(n, np.int64), ticks]
     veh = np.r_[np.arange(n, dtype=np.int64), veh]
-    order = np.lexsort((veh, ticks))
+    if hor < (2**62) // max(n, 1):  # one int64 key sorts faster than lexsort
+        order = np.argsort(ticks * n + veh, kind="stable")
+    else:  # pragma: no cover - astronomically long horizons
+        order = np.lexsort((veh, ticks))
     return ticks[order].astype(float) * unit, veh[order]
 
 
@@ -180,6 +184,7 @@ class IndividualPeriods(SampledModel):
             raise ShapeMismatchError(
                 f"periods has length {len(self.periods)}: expected one per vehicle ({n})")
 
+    @cached_property
     def _ticks(self):
         per, off = np.asarray(self.periods), np.asarray(self.offsets)
         tk = as_ticks(np.r_[per, off])
@@ -190,7 +195,7 @@ class IndividualPeriods(SampledModel):
 
     def schedule(self, state, surfaced, t):
         per, off = np.asarray(self.periods), np.asarray(self.offsets)
-        tk = self._ticks()
+        tk = self._ticks
         if tk is not None:
             tp, to, unit = tk
             cur = np.rint(t / unit).astype(np.int64)
@@ -203,7 +208,7 @@ class IndividualPeriods(SampledModel):
         return Schedule(surfaced, nxt)
 
     def fixed_schedule(self, n, horizon):
-        tk = self._ticks()
+        tk = self._ticks
         if tk is None:
             per, off = np.asarray(self.periods), np.asarray(self.offsets)
             # incommensurate: float times offset + k period, computed by multiplication

@@ -113,7 +113,14 @@ def as_ticks(values, max_denominator: int = 10**6, rel_tol: float = 1e-12):
     commensurate. Event times are then ``tick * unit``: equal ticks give
     bit-identical floats, so simultaneous surfacings are detected exactly.
     """
-    vals = [float(v) for v in values]
+    arr = np.asarray(values, dtype=float).ravel()
+    if arr.size == 0:
+        return np.zeros(0, dtype=np.int64), 1.0
+    uniq, inverse = np.unique(arr, return_inverse=True)
+    if uniq.size < arr.size:  # one Fraction per distinct value (the gcd/lcm are the same)
+        got = as_ticks(uniq, max_denominator, rel_tol)
+        return None if got is None else (got[0][inverse], got[1])
+    vals = [float(v) for v in arr]
     fracs = []
     for v in vals:
         f = Fraction(v).limit_denominator(max_denominator)

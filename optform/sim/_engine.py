@@ -30,8 +30,10 @@ from ._trajectory import PiecewiseLinear
 
 __all__ = ["simulate", "SAMPLE_EVENT_LIMIT"]
 
-#: sample at every event time as well as on the grid when there are at most this many
-SAMPLE_EVENT_LIMIT = 20000
+#: sample at every event time as well as on the grid while (distinct event times) x N
+#: stays below this many entries (exact kinks in plots); beyond it, only the grid
+#: (exactness is kept by ``Result.positions_at``, which reads the events table)
+SAMPLE_EVENT_LIMIT = 2_000_000
 #: exact Lyapunov-rate check at every event in the reference loop up to this many vehicles
 LYAPUNOV_CHECK_LIMIT = 2000
 
@@ -56,9 +58,9 @@ class _Progress:
                   f"{events} surfacings, {rate:.3g}/s, ~{eta:.0f} s left", file=sys.stderr)
 
 
-def _sample_grid(horizon: float, samples: int, event_times=None) -> np.ndarray:
+def _sample_grid(horizon: float, samples: int, event_times=None, n: int = 1) -> np.ndarray:
     grid = np.linspace(0.0, horizon, max(int(samples), 2))
-    if event_times is not None and 0 < np.unique(event_times).size <= SAMPLE_EVENT_LIMIT:
+    if event_times is not None and 0 < np.unique(event_times).size * n <= SAMPLE_EVENT_LIMIT:
         grid = np.union1d(grid, event_times[event_times <= horizon])
     return grid
 
@@ -109,7 +111,7 @@ def _run_compiled(scenario, state, times, vehicles, progress):
     group_times = times[bounds[:-1]]
     centers = np.atleast_2d(scenario.formation.path.center(group_times)).reshape(-1, dim)
     vels = np.atleast_2d(scenario.formation.path.velocity(group_times)).reshape(-1, dim)
-    t_s = _sample_grid(scenario.horizon, scenario.samples, group_times)
+    t_s = _sample_grid(scenario.horizon, scenario.samples, group_times, n)
     e = times.size
     out_samples = np.empty((t_s.size, n, dim))
     out_svel = np.empty((t_s.size, n, dim))
@@ -244,7 +246,7 @@ def _run_reference(scenario, state, model, progress, max_zero_intervals=1000):
     vel = np.asarray(sample_vel).reshape(-1, n, dim)
     # add the event instants to the samples for small runs (exact kinks in plots)
     ev_t = np.asarray(event_times)
-    if 0 < ev_t.size <= SAMPLE_EVENT_LIMIT:
+    if 0 < ev_t.size * n <= SAMPLE_EVENT_LIMIT:
         extra_t = np.setdiff1d(ev_t, t_s)
         if extra_t.size:
             tr = PiecewiseLinear(events, scenario.initial)
@@ -330,17 +332,20 @@ def simulate(scenario, *, engine: str | None = None, progress: bool | None = Non
             used = "reference"
     else:
         raise SimulationError(f"communication={model!r} is not a communication model")
-    wall = _time.perf_counter() - t0
     extra = dict(extra)
-    extra.update(engine=used, wall_time_s=wall)
+    extra.update(engine=used, engine_time_s=_time.perf_counter() - t0)
     lyap = None
     if qs is not None:
         err = pos - ref
-        lyap = 0.5 * sum(np.einsum("tn,tn->t", err[:, :, k], (q @ err[:, :, k].T).T)
-                         for k, q in enumerate(qs))
+        qdiag = _diag_q(state) if state.stationary else None
+        if qdiag is not None:
+            lyap = 0.5 * np.einsum("tnk,nk->t", err * err, qdiag)
+        else:
+            lyap = 0.5 * sum(np.einsum("tn,tn->t", err[:, :, k], (q @ err[:, :, k].T).T)
+                             for k, q in enumerate(qs))
     result = Result.build(scenario=scenario, t=t, positions=pos, velocities=vel,
                           references=ref, events=events, lyapunov=lyap, extra_stats=extra,
-                          version=__version__)
+                          version=__version__, started=t0)
     if scenario.vehicles is not None:
         # the vehicle layer ([P] Figs 5-6): unicycles chase the exact references
         import dataclasses

@@ -144,7 +144,7 @@ class Result:
     # ------------------------------------------------------------------ build
     @classmethod
     def build(cls, *, scenario, t, positions, velocities, references, events, lyapunov,
-              extra_stats, version, tracking=None, tol: float = 1e-3):
+              extra_stats, version, tracking=None, tol: float = 1e-3, started=None):
         """Assemble a Result and its statistics from engine output."""
         from ._trajectory import ContinuousTrajectory, PiecewiseLinear
 
@@ -155,6 +155,10 @@ class Result:
             stats["lyapunov_increased"] = stats["lyapunov_increases"] > 0
         stats["deadlock"] = stats.get("deadlock")
         stats["zeno"] = stats["deadlock"] is not None
+        import time
+
+        if started is not None:  # the whole simulate call, Result assembly included
+            stats["wall_time_s"] = time.perf_counter() - started
         wall = stats.get("wall_time_s") or 0.0
         stats["surfacings_per_second"] = (len(events) / wall) if wall > 0 else None
         if scenario.communication.continuous:

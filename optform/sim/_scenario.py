@@ -179,14 +179,16 @@ class Scenario:
 
     # ------------------------------------------------------------------ dict / TOML
     def to_dict(self) -> dict:
-        """JSON/TOML-friendly description; :meth:`from_dict` reads it back."""
+        """Description with the layout of the TOML files; :meth:`from_dict` reads it back.
+
+        Arrays are kept as numpy arrays (cheap for large N); ``json.dumps`` with
+        ``default=ndarray.tolist`` (as :meth:`Result.save` does) makes it JSON."""
         topo = self.topology
-        tdict = {"n": topo.n, "edges": topo.edges.tolist(), "directed": topo.directed,
-                 "name": topo.name}
+        edges = topo.edges
+        tdict = {"n": topo.n, "edges": edges, "directed": topo.directed, "name": topo.name}
         a = topo.adjacency_sparse
-        if topo.edges.size and not np.all(a.data == 1.0):
-            e = topo.edges
-            tdict["weights"] = np.asarray(a[e[:, 0], e[:, 1]]).ravel().tolist()
+        if edges.size and not np.all(a.data == 1.0):
+            tdict["weights"] = np.asarray(a[edges[:, 0], edges[:, 1]]).ravel()
         path = self.formation.path
         pdict = {"kind": _path_kind(path)}
         for f in dataclasses.fields(path):
@@ -200,9 +202,9 @@ class Scenario:
             "name": self.name, "horizon": self.horizon, "gain": self.gain,
             "samples": int(self.samples), "seed": self.seed, "engine": self.engine,
             "topology": tdict,
-            "formation": {"law": self.law.name, "offsets": self.formation.offsets.tolist(),
-                          "pinning": self.pinning.tolist(), "path": pdict},
-            "initial": {"positions": self.initial.tolist()},
+            "formation": {"law": self.law.name, "offsets": self.formation.offsets,
+                          "pinning": self.pinning, "path": pdict},
+            "initial": {"positions": self.initial},
             "communication": self.communication.describe(),
             "assignment": self.assignment, "vehicles": self.vehicles,
         }

@@ -13,23 +13,40 @@ __all__ = ["PiecewiseLinear", "ContinuousTrajectory"]
 class PiecewiseLinear:
     """Exact positions and velocities from an event log (right-continuous velocity)."""
 
-    def __init__(self, events: EventTable, initial: np.ndarray):
+    def __init__(self, events, initial: np.ndarray):
         self.n, self.dim = initial.shape
-        order = np.lexsort((events.time, events.vehicle))
-        self.time = events.time[order]
-        self.vehicle = events.vehicle[order]
-        self.position = events.position[order]
-        self.velocity = events.velocity[order]
-        self.starts = np.searchsorted(self.vehicle, np.arange(self.n + 1))
+        self.events = events
         self.initial = initial
+        self._key = None
+        self._uniq = None
+        self._sorted = False
+
+    def _sort(self):
+        """Order the events by (vehicle, time) once, on first use."""
+        if self._sorted:
+            return
+        ev = self.events
+        order = np.lexsort((ev.time, ev.vehicle))
+        self.time = ev.time[order]
+        self.vehicle = ev.vehicle[order]
+        self.position = ev.position[order]
+        self.velocity = ev.velocity[order]
+        self.starts = np.searchsorted(self.vehicle, np.arange(self.n + 1))
+        self._sorted = True
 
     def _last(self, t):
-        idx = np.empty(self.n, np.int64)
-        for i in range(self.n):
-            a, b = self.starts[i], self.starts[i + 1]
-            k = a + np.searchsorted(self.time[a:b], t, side="right") - 1
-            idx[i] = k if k >= a else -1
-        return idx
+        """Index of each vehicle's last event at or before ``t`` (-1 if none), exactly:
+        event times become integer ranks among the distinct event times, so the key
+        ``vehicle * (U + 1) + rank`` is sorted (events are ordered by vehicle, time)."""
+        self._sort()
+        if self._key is None:
+            self._uniq = np.unique(self.time)
+            rank = np.searchsorted(self._uniq, self.time)
+            self._key = self.vehicle.astype(np.int64) * (self._uniq.size + 1) + rank
+        rq = np.searchsorted(self._uniq, t, side="right")  # distinct event times <= t
+        q = np.arange(self.n, dtype=np.int64) * (self._uniq.size + 1) + rq - 1
+        idx = np.searchsorted(self._key, q, side="right") - 1
+        return np.where(idx >= self.starts[:-1], idx, -1)
 
     def positions(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=float))
