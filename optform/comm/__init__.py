@@ -20,11 +20,13 @@ from ._models import (
     model_from_dict,
     register_model,
 )
+from ._self_triggered import RULES, SelfTriggered, next_trigger_time, trigger_lyapunov_audit
 from ._surfacing import as_ticks, knowledge_times, last_surfacing_time, paper_known_time
 
 __all__ = [
     "CommunicationModel", "Continuous", "SampledModel", "CommonPeriod", "IndividualPeriods",
     "Schedule", "CLAMP_NONE", "CLAMP_MIN", "CLAMP_MAX", "MODEL_REGISTRY", "register_model",
     "model_from_dict", "check_interval_bounds", "last_surfacing_time", "knowledge_times",
-    "paper_known_time", "as_ticks",
+    "paper_known_time", "as_ticks", "next_trigger_time", "SelfTriggered", "RULES",
+    "trigger_lyapunov_audit",
 ]
