@@ -30,10 +30,11 @@ start facing away from their references get stuck: turning round takes about
 pi / omega_max = 3.1 s, so inside 1.5 s no plan that turns pays off and ipopt
 returns a creeping local plan that the warm start keeps (their errors are
 still 8-10 m at t = 10 s, Kanayama's 0.6 m). With 15 intervals of 0.2 s (3 s,
-re-solved at 5 Hz, used here) they are caught by t = 15 s, still later than
-Kanayama for one vehicle, and then track to ~1e-4 m with a small ripple from the
-held control. Limits are checked on every step of every run; time saturated is
-reported per vehicle.
+re-solved at 5 Hz, used here) every vehicle is within 1e-3 m by t = 14 s
+(Kanayama: t = 20 s), though one vehicle is still behind Kanayama's at t = 10 s;
+then it tracks to ~1e-4 m with a small ripple from the held control (and a
+1e-3 m end effect where its horizon passes t_end). Limits are checked on every
+step of every run; time saturated is reported per vehicle.
 The kinematic reference is sampled exactly: x(t) = x_f(t) + V exp(-K Lambda t)
 V^T e0 (M = L + A0 symmetric), checked against ``Result.positions_at``.
 """

@@ -206,7 +206,9 @@ class NMPC:
     a vehicle facing away from its reference needs about ``pi / omega_max`` to
     turn round, and with a shorter look-ahead no turning plan pays off inside
     the horizon, so the solver can return a creeping local plan that the warm
-    start keeps (seen in ``studies/fig08_ellipse_chase``).
+    start keeps (seen in ``studies/fig08_ellipse_chase``). Near ``t_end`` the
+    horizon reaches past the run; there the reference is extrapolated along a
+    straight line from its last sample (a small end effect on curved paths).
 
     Parameters
     ----------
