@@ -16,12 +16,15 @@ Unicycles (eq 22, s in [0, 1.2] m/s, |omega| <= 1 rad/s) start 4-6 m away,
 tracked by the hand-position law (l = 0.2 m) and Kanayama; NMPC on target (b)
 in the full run.
 
-What we find. Agrees: the vehicles catch the target's formation and follow
-it for both target kinds. Beyond the paper: at each waypoint of target (b)
-the reference heading jumps, the tracking error rises (Kanayama briefly
-saturates its turn rate) and decays again before the next turn; the
-hand-position law (which needs no reference heading) recovers within a few
-seconds. Limits are checked on every step of every run.
+What we find (full run, 90 s). Agrees: the vehicles catch the target's
+formation and follow it for both target kinds (Kanayama: final error < 1e-4 m
+on target (a)). Beyond the paper: at each waypoint of target (b) the
+reference heading jumps and the tracking error rises, then decays before the
+next turn. Peak error after a turn: Kanayama 0.42 m (0.07 m ten seconds
+later), hand-position 0.26 m (around its 0.2 m look-ahead offset, back to it
+within a few seconds), NMPC 0.078 m (back to 3e-10 m): the NMPC's horizon
+previews the turn and starts it early, which neither closed-form law can.
+Limits are checked on every step of every run.
 """
 
 from __future__ import annotations
