@@ -24,7 +24,7 @@ import numpy as np
 
 from .._validation import check_choice, check_positive
 from ..graphs import algebraic_connectivity
-from ._closed_loop import ClosedLoop, closed_loop
+from ._closed_loop import SPARSE_THRESHOLD, ClosedLoop, bottom_pair, closed_loop
 
 __all__ = ["Margins", "margins", "sampling_period_limit", "delay_limit"]
 
@@ -215,7 +215,11 @@ def margins(topology, gain=1.0, pinning=None, law="displacement", formation=None
     loop = closed_loop(topology, law, formation, pinning)
     lmin, lmax, taus, delays, lam2 = _spectrum(loop, method)
     if not np.isfinite(lam2):
-        lam2 = algebraic_connectivity(topology, method=method)
+        sparse = method == "sparse" or (method == "auto" and topology.n > SPARSE_THRESHOLD)
+        if sparse and not topology.directed and topology.n >= 4:
+            lam2 = float(max(bottom_pair(topology.laplacian(sparse=True))[1], 0.0))
+        else:
+            lam2 = algebraic_connectivity(topology, method=method)
     real = loop.symmetric
     normal = loop.normal
     notes = []
