@@ -60,7 +60,7 @@ def _paper_v(x, p, a0, x_f):
 
 
 def main(out_dir="optform-out/studies", quick: bool = False) -> dict:
-    starts = 3 if quick else 10
+    starts = 2 if quick else 10
     # 1. the indefinite witness for x^T P x, [P] eq 15
     lap3 = 3 * np.eye(3) - np.ones((3, 3))
     p3 = transformed_laplacian(lap3, PAPER_C)
@@ -81,7 +81,7 @@ def main(out_dir="optform-out/studies", quick: bool = False) -> dict:
     # 4. quadratic certificates of the non-normal transformed loop (Fig 7 set-up)
     lyap = lyapunov_certificate(g, gain=0.5, law="transformed", formation=FIG7_XF)
     sdp = sdp_decay_rate(g, gain=0.5, law="transformed", formation=FIG7_XF,
-                         rel_tol=1e-2 if quick else 1e-4)
+                         rel_tol=5e-2 if quick else 1e-4)
     # 5. V(t) along the Fig 7 run: the paper's V and the sound V
     horizon = 8.0 if quick else 20.0
     sc = optform.Scenario(topology=g, formation=FIG7_XF, initial=FIG7_X0, law="transformed",
