@@ -322,3 +322,18 @@ def test_delay_integrator_matches_method_of_steps_polynomials():
     exact = 1 - a * t + a ** 2 * np.clip(t - d, 0, None) ** 2 / 2 \
         - a ** 3 * np.clip(t - 2 * d, 0, None) ** 3 / 6
     assert np.abs(z - exact).max() < 1e-5
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(0.05, 5.0), st.floats(-1.5, 1.5), st.floats(0.1, 4.0))
+def test_delay_formula_puts_a_root_on_the_imaginary_axis(modulus, phase, gain):
+    # the mode z' = -K l z(t - d) has characteristic s + K l exp(-s d) = 0; at d* a root
+    # sits at s = i w, w = -sign(arg l) K |l| (and every other crossing delay is larger:
+    # they are d* + 2 pi m / (K |l|) or (pi/2 + |arg l|) / (K |l|) + ...)
+    lam = modulus * np.exp(1j * phase)
+    d = delay_limit([lam], gain)
+    w = -np.sign(phase) * gain * modulus if phase != 0 else gain * modulus
+    s = 1j * w
+    assert abs(s + gain * lam * np.exp(-s * d)) < 1e-9 * max(1.0, gain * modulus)
+    other = (np.pi / 2 + abs(phase)) / (gain * modulus)
+    assert d <= other + 1e-15
