@@ -124,7 +124,7 @@ def certify_trigger(topology, *, rule: str = "dfj", a=None, sigma: float = 0.5,
     --------
     >>> from optform.graphs import named
     >>> cert = certify_trigger(named("path", 4), rule="dfj", tau_max=0.6, trials=2,
-    ...                        horizon=5.0)
+    ...                        horizon=30.0)
     >>> cert.passed, [c["name"] for c in cert.conditions if c["passed"] is False]
     (False, ['tau_max < 1/(K M_ii)'])
     """
@@ -247,7 +247,7 @@ def certify_trigger(topology, *, rule: str = "dfj", a=None, sigma: float = 0.5,
         conds.append(_cond(f"MC: {name}", not bad if rows else None, detail))
     failed = [c["name"] for c in conds if c["passed"] is False]
     passed = analytic_ok and not failed
-    cex = report = None
+    cex = None
     if out is not None:
         outp = Path(out)
         outp.mkdir(parents=True, exist_ok=True)

@@ -64,7 +64,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import check_choice, check_nonnegative, check_positive, check_probability_open, describe
+from .._validation import (
+    check_choice,
+    check_nonnegative,
+    check_positive,
+    check_probability_open,
+    describe,
+)
 from ..errors import InvalidParameterError, ShapeMismatchError
 from ._models import (
     CLAMP_MAX,
@@ -347,8 +353,9 @@ class SelfTriggered(SampledModel):
             coeff = self.sigma / const["C49"][idx]             # sigma / C_i per axis
             e_g = np.zeros((k, state.dim))
             for d in range(state.dim):
-                e_g[:, d] = np.bincount(row[off], weights=(2.0 * (vel[js, d] * age[:, 0]) ** 2)[off],
-                                        minlength=k)           # |e_j|^2 + |gamma_j|^2, e_j = -gamma_j
+                # |e_j|^2 + |gamma_j|^2 with e_j = -gamma_j (what i can know at t_k^i)
+                g2 = (2.0 * (vel[js, d] * age[:, 0]) ** 2)[off]
+                e_g[:, d] = np.bincount(row[off], weights=g2, minlength=k)
             A = np.sum(rho_i ** 2 - beta * P ** 2, axis=1)
             B = np.sum(-2.0 * beta * P * Phi, axis=1)
             C = np.sum(-beta * Phi ** 2 + coeff * e_g, axis=1)
