@@ -6,7 +6,9 @@
 Every peer is timed end to end as a user sees it: pool / cluster start-up,
 running, and (for optform's executors) writing each row to a fresh SQLite file;
 the plain Pool only collects the rows in memory. "dask (running cluster)" uses a
-LocalCluster started once outside the timing, via its scheduler address.
+LocalCluster started once outside the timing, via its scheduler address;
+"fork workers" starts the per-sweep LocalCluster with
+``Dask(start_method="fork")`` instead of dask's default "spawn".
 
 BLAS/OpenMP are pinned to one thread (threadpoolctl in this process, and the
 ``*_NUM_THREADS`` variables for the worker processes, set before numpy loads).
@@ -32,7 +34,7 @@ from pathlib import Path  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._runner import compare, print_table, single_thread  # noqa: E402
-from optform.sweep import Design, auto_batch, run, run_batch  # noqa: E402
+from optform.sweep import Dask, Design, auto_batch, run, run_batch  # noqa: E402
 
 
 def design(n_cases: int) -> Design:
@@ -96,6 +98,8 @@ def main(argv=None) -> list[dict]:
                 "processes": sweep(executor="processes", workers=workers),
                 "dask LocalCluster (started per sweep)": sweep(executor="dask",
                                                                workers=workers),
+                "dask LocalCluster, fork workers (per sweep)": sweep(
+                    executor=Dask(workers=workers, start_method="fork")),
                 "dask (running LocalCluster)": sweep(executor="dask",
                                                      scheduler=cluster.scheduler_address),
             }

@@ -42,7 +42,8 @@ def _check_complete(db, design):
         assert st.integrity_check() == "ok"
 
 
-@pytest.mark.parametrize("executor, workers", [("serial", 1), ("processes", 2)])
+@pytest.mark.parametrize("executor, workers", [
+    pytest.param("serial", 1, marks=pytest.mark.slow), ("processes", 2)])
 def test_sigkill_mid_sweep_then_rerun_stores_every_case_once(tmp_path, executor, workers):
     design_file = slow_design_toml(tmp_path / "d.toml")
     design = sw.load_design(design_file)
