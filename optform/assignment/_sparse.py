@@ -379,10 +379,15 @@ def _violations_points(p, g, squared, u, v, tol, limit, margin=0.0):
             t = ui + v[j] + thr  # pair reported when c_ij < t
             if t <= 0.0:
                 continue
-            s = 0.0
-            for k in range(d):
-                q = p[i, k] - g[j, k]
-                s += q * q
+            if d == 2:
+                q0 = p[i, 0] - gx[j]
+                q1 = p[i, 1] - gy[j]
+                s = q0 * q0 + q1 * q1
+            else:
+                s = 0.0
+                for k in range(d):
+                    q = p[i, k] - g[j, k]
+                    s += q * q
             if squared:
                 hit = s < t
             else:
@@ -505,9 +510,38 @@ def _solve_loop(n, m, keys, edge_cost, violations, tol, max_rounds, stats, use_a
             span = float(data.max() - data.min()) if data.size else 0.0
             eps_final = max(span, 1e-300) * 4.0 ** -6
             eps0 = max(span, 1e-300) / 4.0 if first else eps_final * 16.0
-            col = _sparse_auction(n, m, indptr, cols, data, price, eps0, eps_final, 4.0,
-                                  64 * n * 8)
-            if col[0] != -2:
+            # bid budget ~16 n per scaling phase: a legitimate run on these graphs
+            # needs a few n; a bidding war means Hall's condition fails (the exact
+            # phase below then finds the blocking rows)
+            col, ok_auction = _sparse_auction(n, m, indptr, cols, data, price, eps0, eps_final,
+                                              4.0, 16 * n * 7)
+            if not ok_auction and expand is not None:
+                # bidding war: the rows still bidding and the owners of the columns
+                # they fight over (two alternating hops) get more candidates
+                free = np.nonzero(col < 0)[0]
+                owner = np.full(m, -1, np.int64)
+                ok = col >= 0
+                owner[col[ok]] = np.nonzero(ok)[0]
+                block = free
+                for _hop in range(2):
+                    nb = np.concatenate([cols[indptr[i]:indptr[i + 1]] for i in block])
+                    own = owner[nb]
+                    block = np.unique(np.concatenate([block, own[own >= 0]]))
+                stats.violations.append(-1)
+                hall += 1
+                kk = min(m, stats.k * 4 ** hall)
+                if kk >= m:
+                    extra = np.repeat(block, m) * m + np.tile(np.arange(m), block.size)
+                else:
+                    extra = expand(block, kk)
+                keys = np.concatenate([keys, extra])
+                u[:] = 0.0
+                v[:] = 0.0
+                col4row[:] = -1
+                row4col[:] = -1
+                first = True
+                continue
+            if ok_auction:
                 warm = True
                 v[:] = -price
                 _row_min(n, indptr, cols, data, v, u)
@@ -657,7 +691,7 @@ def solve_points_sparse(p, g, squared=False, k=None, max_rounds=10, fallback=Non
     tol = _tolerance(scale)
     kr = min(k, m)
     kc = min(k, n)
-    _, nr = cKDTree(g).query(p, k=kr)  # noqa: the tree is rebuilt below for expansions
+    _, nr = cKDTree(g).query(p, k=kr)
     _, nc = cKDTree(p).query(g, k=kc)
     nr = np.asarray(nr, np.int64).reshape(n, kr)
     nc = np.asarray(nc, np.int64).reshape(m, kc)
@@ -691,9 +725,10 @@ def solve_points_sparse(p, g, squared=False, k=None, max_rounds=10, fallback=Non
 def _sparse_auction(n, m, indptr, indices, data, price, eps0, eps_final, factor, max_bids):
     """Epsilon-scaling forward auction on a CSR graph (minimise cost); prices in place.
 
-    Returns the final column of each row, or ``col[0] = -2`` when the bid budget
-    ran out (e.g. no full matching in the graph). Used only to get good duals
-    for the exact shortest-path phase.
+    Returns ``(col, ok)``: the column of each row, and False when the bid budget
+    ran out (a bidding war: no full matching in the graph; ``col`` then holds the
+    partial assignment, -1 for the rows still bidding). Used only to get good
+    duals for the exact shortest-path phase.
     """
     owner = np.full(m, -1, np.int64)
     col = np.full(n, -1, np.int64)
@@ -722,15 +757,14 @@ def _sparse_auction(n, m, indptr, indices, data, price, eps0, eps_final, factor,
                 elif val < second:
                     second = val
             if bj < 0:
-                col[0] = -2
-                return col
+                return col, False
             if second == _INF:
                 second = best + eps0 * 4.0
             price[bj] += second - best + eps
             bids += 1
             if bids > max_bids:
-                col[0] = -2
-                return col
+                col[i] = -1  # the row in hand is still unassigned
+                return col, False
             prev = owner[bj]
             owner[bj] = i
             col[i] = bj
@@ -741,4 +775,4 @@ def _sparse_auction(n, m, indptr, indices, data, price, eps0, eps_final, factor,
         if eps <= eps_final:
             break
         eps = max(eps / factor, eps_final)
-    return col
+    return col, True
