@@ -77,6 +77,15 @@ def test_kanayama_converges_on_a_circle(with_acc):
     free = ~res.saturated[:-1, 0]
     assert free.mean() > 0.9
     assert np.all(np.diff(V)[free] <= 1e-6 * V[:-1][free] + 1e-12)
+    # and its rate matches Kanayama's V' = -2 kx x_e^2 - 2 v_r kth sin^2(th_e) / ky
+    x, r = res.states[:, 0], res.reference_positions[:, 0]
+    d = r - x[:, :2]
+    xe = np.cos(x[:, 2]) * d[:, 0] + np.sin(x[:, 2]) * d[:, 1]
+    the = heading[:, 0] - x[:, 2]
+    vdot = -2 * ctrl.kx * xe**2 - 2 * radius * rate * ctrl.kth * np.sin(the) ** 2 / ctrl.ky
+    mid = 0.5 * (vdot[:-1] + vdot[1:])
+    big = free & (np.abs(mid) > 1e-3)
+    np.testing.assert_allclose((np.diff(V) / res.dt)[big], mid[big], rtol=0.05, atol=1e-4)
 
 
 def test_turn_rate_finite_difference_matches_accelerations():
