@@ -43,6 +43,8 @@ from ..errors import (
 )
 from ..formation import Formation, law_from_name
 from ..graphs import Topology
+from ..graphs._spectrum import bottom_pair
+from ..graphs._spectrum import sparse_top as _top
 
 __all__ = ["ClosedLoop", "closed_loop", "SPARSE_THRESHOLD"]
 
@@ -50,6 +52,9 @@ __all__ = ["ClosedLoop", "closed_loop", "SPARSE_THRESHOLD"]
 SPARSE_THRESHOLD = 1500
 #: dense eigenvalue problems refused above this size (``eig`` of a 10^4 matrix: minutes)
 DENSE_LIMIT = 6000
+
+
+
 
 
 def _formation_points(formation, n: int) -> np.ndarray | None:
@@ -207,42 +212,6 @@ class ClosedLoop:
             return float(w[0]), float(w[-1]), lam2
         lo, hi, second = _sparse_extremes(s, a0, self.unpinned)
         return lo, hi, (second if free else float("nan"))
-
-
-def bottom_pair(s0, scale: float | None = None) -> np.ndarray:
-    """The two smallest eigenvalues of a singular PSD sparse matrix (a Laplacian-like
-    ``S0``), by shift-invert just below zero. Three are requested: lambda_2 is often
-    degenerate (a ring's is double), and a block holding the pair converges about
-    twice as fast (0.73 s against 1.47 s on a 10^4 ring)."""
-    n = s0.shape[0]
-    if scale is None:
-        scale = float(np.asarray(abs(s0).sum(axis=1)).max())
-    vals = spla.eigsh(sp.csc_array(s0), k=min(3, n - 2), sigma=-1e-3 * max(scale, 1.0),
-                      which="LM", return_eigenvectors=False, tol=1e-9, ncv=min(n - 1, 20))
-    return np.sort(vals)[:2]
-
-
-def _top(s, gersh: float) -> float:
-    """``lambda_max`` of a sparse symmetric matrix: a loose Lanczos estimate ``theta``
-    (``which="LA"``, tol 1e-4), then shift-invert just above it (``1.001 theta``), where
-    the top is well separated. A shift at the Gershgorin bound alone took 29 s on a 10^4
-    ring pinned at every 5th vehicle (top 4.30, bound 5), the two stages 0.7 s. If the
-    refined value contradicts the estimate the Gershgorin shift is used."""
-    n = s.shape[0]
-    s = sp.csc_array(s)
-    sigma_g = gersh * (1 + 1e-3) + 1e-3
-    try:
-        theta = float(spla.eigsh(s, k=1, which="LA", return_eigenvectors=False, tol=1e-4,
-                                 ncv=min(n - 1, 30))[0])
-        sigma = min(theta * (1 + 1e-3) + 1e-12, sigma_g)
-    except spla.ArpackNoConvergence:
-        theta, sigma = -np.inf, sigma_g
-    mu = float(spla.eigsh(s, k=1, sigma=sigma, which="LM", return_eigenvectors=False,
-                          tol=1e-12, ncv=min(n - 1, 20))[0])
-    if mu < theta * (1 - 1e-3) and sigma != sigma_g:
-        mu = float(spla.eigsh(s, k=1, sigma=sigma_g, which="LM", return_eigenvectors=False,
-                              tol=1e-12, ncv=min(n - 1, 20))[0])
-    return max(mu, theta)
 
 
 def _sparse_extremes(s, a0: np.ndarray, unpinned: bool) -> tuple[float, float, float]:

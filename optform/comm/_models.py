@@ -79,8 +79,9 @@ class Schedule:
         object.__setattr__(self, "clamp", c)
 
 
-class CommunicationModel(ABC):
-    """Base of all communication models."""
+class CommunicationModel:
+    """Base of all communication models (subclass :class:`Continuous` or
+    :class:`SampledModel`; the engine accepts nothing else)."""
 
     name = "model"
     continuous = False
@@ -91,7 +92,7 @@ class CommunicationModel(ABC):
     def describe(self) -> dict:
         """JSON-friendly description (for results and scenario files)."""
         out = {"model": self.name}
-        for k, v in getattr(self, "__dataclass_fields__", {}).items():
+        for k in getattr(self, "__dataclass_fields__", {}):
             val = getattr(self, k)
             out[k] = val.tolist() if isinstance(val, np.ndarray) else val
         return out
@@ -107,7 +108,7 @@ class Continuous(CommunicationModel):
 
 
 @dataclass(frozen=True)
-class SampledModel(CommunicationModel):
+class SampledModel(CommunicationModel, ABC):
     """Base of models where vehicles surface at discrete times and hold their velocity."""
 
     extrapolate: bool = field(default=True, kw_only=True)

@@ -97,7 +97,8 @@ def k_nearest(n: int, k: int = 3, *, points=None, dim: int = 2, rng=None) -> Top
     """
     n = _check_n(n, 2)
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 1 <= k < n:
-        raise InvalidParameterError(f"k={describe(k)} is invalid: expected an integer in [1, {n - 1}]")
+        raise InvalidParameterError(
+            f"k={describe(k)} is invalid: expected an integer in [1, {n - 1}]")
     pts = make_rng(rng).random((n, dim)) if points is None else np.asarray(points, float)
     _, nn = cKDTree(pts).query(pts, k=k + 1)
     rows = np.repeat(np.arange(n), k)
@@ -145,5 +146,6 @@ def named(name: str, n: int | None = None, **kwargs) -> Topology:
             + ", ".join(repr(x) for x in NAMES)
         )
     if n is None:
-        raise InvalidParameterError(f"n=None is invalid for topology {name!r}: give the number of vehicles")
+        raise InvalidParameterError(
+            f"n=None is invalid for topology {name!r}: give the number of vehicles")
     return _BUILDERS[name](n, **kwargs)
