@@ -14,6 +14,7 @@ import functools
 import time
 import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -276,6 +277,56 @@ class TrackingResult:
             "limits_respected": bool(self.limits_respected),
             "wall_time_s": self.stats.get("wall_time_s"),
         }
+
+    # persistence -------------------------------------------------------------------------
+    _ARRAYS = ("t", "states", "controls", "raw_controls", "reference_positions",
+               "reference_velocities", "error", "saturated", "time_saturated", "speed_effort",
+               "turn_effort", "control_effort")
+
+    def save(self, path) -> Path:
+        """Write ``<path>.npz`` (arrays) and ``<path>.json`` (model, controller, stats).
+
+        Returns the ``.npz`` path. :meth:`load` reads both back.
+        """
+        import json
+        from dataclasses import asdict, is_dataclass
+
+        base = Path(path).with_suffix("")
+        base.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(base.with_suffix(".npz"),
+                            **{name: getattr(self, name) for name in self._ARRAYS})
+        ctrl = self.controller
+        meta = {
+            "format": "optform.tracking.TrackingResult/1",
+            "dt": self.dt, "limits_respected": bool(self.limits_respected),
+            "model": asdict(self.model),
+            "controller": {"kind": type(ctrl).__name__,
+                           "params": asdict(ctrl) if is_dataclass(ctrl) else repr(ctrl)},
+            "stats": {k: v for k, v in self.stats.items()
+                      if isinstance(v, int | float | str | bool) or v is None},
+        }
+        base.with_suffix(".json").write_text(json.dumps(meta, indent=2))
+        return base.with_suffix(".npz")
+
+    @classmethod
+    def load(cls, path) -> TrackingResult:
+        """Read a result written by :meth:`save` (controller rebuilt for the built-in kinds)."""
+        import json
+
+        from ._controllers import NMPC, HandPosition, Kanayama
+
+        base = Path(path).with_suffix("")
+        meta = json.loads(base.with_suffix(".json").read_text())
+        with np.load(base.with_suffix(".npz")) as data:
+            arrays = {name: _frozen(np.array(data[name])) for name in cls._ARRAYS}
+        kinds = {"HandPosition": HandPosition, "Kanayama": Kanayama, "NMPC": NMPC}
+        c = meta["controller"]
+        controller = (kinds[c["kind"]](**c["params"]) if c["kind"] in kinds
+                      and isinstance(c["params"], dict) else c["kind"])
+        model = Unicycle(**{k: tuple(v) if isinstance(v, list) else v
+                            for k, v in meta["model"].items()})
+        return cls(**arrays, limits_respected=bool(meta["limits_respected"]), model=model,
+                   controller=controller, dt=float(meta["dt"]), stats=dict(meta["stats"]))
 
     # plotting (implemented in _plots; imported lazily so matplotlib loads only when used)
     def plot(self, ax=None, **kwargs):

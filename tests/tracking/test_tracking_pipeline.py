@@ -338,3 +338,17 @@ def test_positional_call_form_and_t_end_from_reference():
     np.testing.assert_array_equal(a.states, b.states)
     with pytest.raises(InvalidParameterError, match="t_end was not given"):
         track(sine_formation(), X0)
+
+
+@pytest.mark.parametrize("controller", [HandPosition(0.3, 2.0), Kanayama(2.0, 1.0, 2.0),
+                                        NMPC(horizon=4, dt=0.1, weights={"position": 3.0})],
+                         ids=lambda c: type(c).__name__)
+def test_save_and_load_round_trip(tmp_path, controller):
+    model = Unicycle(s_min=0.1, s_max=[0.8, 1.0, 1.2], omega_max=1.5)
+    res = track(sine_formation(), X0, model, controller, t_end=1.0, dt=0.05)
+    path = res.save(tmp_path / "run")
+    back = TrackingResult.load(path)
+    for name in TrackingResult._ARRAYS:
+        np.testing.assert_array_equal(getattr(back, name), getattr(res, name))
+    assert back.controller == controller and back.model == model
+    assert back.limits_respected == res.limits_respected and back.dt == res.dt
