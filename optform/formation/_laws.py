@@ -94,6 +94,12 @@ def transformed_laplacian(laplacian, x_f) -> np.ndarray:
         raise ShapeMismatchError(
             f"x_f has length {c.size} but laplacian has shape {lap.shape}: expected (N,) and (N, N)"
         )
+    _require_nonzero(c)
+    return c[:, None] * lap / c[None, :]
+
+
+def _require_nonzero(c: np.ndarray) -> None:
+    """Raise SingularFormationError naming the first vehicle with ``c_k = 0``."""
     zero = np.flatnonzero(c == 0)
     if zero.size:
         raise SingularFormationError(
@@ -101,7 +107,6 @@ def transformed_laplacian(laplacian, x_f) -> np.ndarray:
             "R = diag(c) invertible, i.e. every formation coordinate nonzero; use "
             "law='displacement' or shift the formation away from the origin"
         )
-    return c[:, None] * lap / c[None, :]
 
 
 def weighted_matrix(adjacency, c) -> np.ndarray:
@@ -201,15 +206,17 @@ class Transformed(FormationLaw):
     uses_direction = True
 
     def matrix(self, topology, x_f_axis, pinning):
-        p = transformed_laplacian(topology.laplacian(), x_f_axis)
         c = formation_direction(x_f_axis)
+        _require_nonzero(c)
+        lap = topology.laplacian(sparse=True)
+        p = sp.diags_array(c) @ lap @ sp.diags_array(1.0 / c)  # R L R^-1, kept sparse
         kappa = np.abs(c).max() / np.abs(c).min()
         if kappa > KAPPA_WARN:
             warnings.warn(
                 f"kappa(R) = {kappa:.3g} > {KAPPA_WARN:g}: the transformed closed loop is "
                 "strongly non-normal (transient gain ~ kappa(R)); prefer law='displacement'",
                 NonNormalWarning, stacklevel=3)
-        return sp.csr_array(p + np.diag(np.asarray(pinning, dtype=float)))
+        return sp.csr_array(p + sp.diags_array(np.asarray(pinning, dtype=float)))
 
     def lyapunov_matrix(self, topology, x_f_axis, pinning):
         """``Q = R^-2``: ``V = 1/2 sum_k e_k^2 / c_k^2`` (SPEC 2). With ``w = R^-1 e``,
