@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.linalg import expm
 
 __all__ = ["PiecewiseLinear", "ContinuousTrajectory"]
 
@@ -69,26 +70,52 @@ class PiecewiseLinear:
 
 
 class ContinuousTrajectory:
-    """``x(t) = x_f(t) + expm(-K M_d t) e0`` per axis (continuous communication)."""
+    """``x(t) = x_f(t) + expm(-K M_d t) e0`` per axis (continuous communication).
+
+    Symmetric ``M`` (undirected graphs, displacement law) up to ``DENSE_LIMIT``
+    vehicles: one eigendecomposition, then every time costs a matrix-vector
+    product (the tracking layer samples thousands of times). Otherwise
+    ``scipy.linalg.expm`` (small N) or ``expm_multiply`` (large N) per time.
+    """
+
+    DENSE_LIMIT = 2000
 
     def __init__(self, matrices, gain, formation, initial):
-        self.mats = [-float(gain) * sp.csr_array(m) for m in matrices]
+        self.gain = float(gain)
+        self.mats = [sp.csr_array(m) for m in matrices]
         self.formation = formation
         self.e0 = np.asarray(initial, dtype=float) - formation.positions(0.0)
+        self._modal = []
+        for k, m in enumerate(self.mats):
+            if m.shape[0] <= self.DENSE_LIMIT and abs(m - m.T).max() == 0:
+                w, v = np.linalg.eigh(m.toarray())
+                self._modal.append((w, v, v.T @ self.e0[:, k]))
+            else:
+                self._modal.append(None)
 
-    def _err(self, s):
-        return np.column_stack([spla.expm_multiply(a * s, self.e0[:, k])
-                                for k, a in enumerate(self.mats)])
+    def _err(self, t):
+        """Errors at times ``t`` (T,), shape ``(T, N, d)``."""
+        out = np.empty((t.size, self.e0.shape[0], self.e0.shape[1]))
+        for k, m in enumerate(self.mats):
+            modal = self._modal[k]
+            if modal is not None:
+                w, v, coef = modal
+                out[:, :, k] = (v @ (np.exp(-self.gain * np.outer(w, t)) * coef[:, None])).T
+            elif m.shape[0] <= self.DENSE_LIMIT:
+                dense = -self.gain * m.toarray()
+                out[:, :, k] = np.array([expm(dense * s) @ self.e0[:, k] for s in t])
+            else:
+                a = -self.gain * m
+                out[:, :, k] = np.array([spla.expm_multiply(a * s, self.e0[:, k]) for s in t])
+        return out
 
     def positions(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        return np.stack([self.formation.positions(s) + self._err(s) for s in t])
+        return self.formation.positions(t) + self._err(t)
 
     def velocities(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = []
-        for s in t:
-            e = self._err(s)
-            de = np.column_stack([a @ e[:, k] for k, a in enumerate(self.mats)])
-            out.append(self.formation.velocities(s) + de)
-        return np.stack(out)
+        e = self._err(t)
+        de = np.stack([-self.gain * (m @ e[:, :, k].T).T for k, m in enumerate(self.mats)],
+                      axis=-1)
+        return self.formation.velocities(t) + de
