@@ -11,9 +11,21 @@ with the condition holding while ``f <= 0``. The next trigger is the first
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+try:  # numba is a core dependency (the engine's kernel uses it); numpy fallback below
+    from numba import njit
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only without numba
+    HAVE_NUMBA = False
+
 __all__ = ["next_trigger_time"]
+
+#: arrays at least this large go through the compiled loop (when numba is there)
+COMPILED_MIN_SIZE = 64
 
 
 def next_trigger_time(A, B, C):
@@ -58,7 +70,17 @@ def next_trigger_time(A, B, C):
     """
     a, b, c = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (A, B, C)))
     scalar = a.ndim == 0
-    a, b, c = np.atleast_1d(a), np.atleast_1d(b), np.atleast_1d(c)
+    if HAVE_NUMBA and a.size >= COMPILED_MIN_SIZE:
+        shape = a.shape
+        out = _roots_compiled(np.ascontiguousarray(a).ravel(), np.ascontiguousarray(b).ravel(),
+                              np.ascontiguousarray(c).ravel())
+        return out.reshape(shape)
+    out = _roots_numpy(np.atleast_1d(a), np.atleast_1d(b), np.atleast_1d(c))
+    return float(out[0]) if scalar else out
+
+
+def _roots_numpy(a, b, c):
+    """The vectorised numpy version of :func:`next_trigger_time` (same cases)."""
     disc = b * b - 4.0 * a * c
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         sq = np.sqrt(np.maximum(disc, 0.0))
@@ -75,4 +97,31 @@ def next_trigger_time(A, B, C):
     with np.errstate(invalid="ignore", divide="ignore"):
         out = np.where((c == 0) & (b < 0) & (a > 0), -b / a, out)
     out = np.where(np.isnan(a) | np.isnan(b) | np.isnan(c), np.nan, out)
-    return float(out[0]) if scalar else out
+    return out
+
+
+if HAVE_NUMBA:
+    @njit(cache=True, nogil=True)
+    def _roots_compiled(a, b, c):  # pragma: no cover - compiled; checked against numpy
+        m = a.size
+        out = np.empty(m)
+        for k in range(m):
+            ak, bk, ck = a[k], b[k], c[k]
+            if math.isnan(ak) or math.isnan(bk) or math.isnan(ck):
+                out[k] = math.nan
+            elif ck > 0.0:
+                out[k] = 0.0
+            elif ck == 0.0:
+                if bk > 0.0 or (bk == 0.0 and ak > 0.0):
+                    out[k] = 0.0
+                elif bk < 0.0 and ak > 0.0:
+                    out[k] = -bk / ak
+                else:
+                    out[k] = math.inf
+            else:
+                disc = bk * bk - 4.0 * ak * ck
+                if ak > 0.0 or (bk > 0.0 and disc > 0.0):
+                    out[k] = (-2.0 * ck) / (bk + math.sqrt(max(disc, 0.0)))
+                else:
+                    out[k] = math.inf
+        return out

@@ -79,3 +79,20 @@ def test_broadcasting_and_types():
     np.testing.assert_allclose(out[1], [1, 2, 3, 4])
     assert isinstance(next_trigger_time(1, 0, -1), float)
     assert np.isnan(next_trigger_time(np.nan, 1.0, -1.0))
+
+
+def test_compiled_and_numpy_paths_agree():
+    from optform.comm._trigger import HAVE_NUMBA, _roots_numpy
+
+    rng = np.random.default_rng(7)
+    a, b, c = rng.normal(size=(3, 20000))
+    a[::7] = 0.0
+    c[::11] = 0.0
+    b[::13] = 0.0
+    a[5] = np.nan
+    got = next_trigger_time(a, b, c)          # compiled when numba is there
+    ref = _roots_numpy(a, b, c)
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(ref))
+    ok = ~np.isnan(ref)
+    np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-15, atol=0)
+    assert HAVE_NUMBA or got is not None
