@@ -217,6 +217,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="N = 8, 32, 128 only (< 1 minute)")
     ap.add_argument("--json", action="store_true", help="print JSON rows")
+    ap.add_argument("--sizes", default=None,
+                    help="comma-separated N for the solver table only (skips the LP table)")
     args = ap.parse_args(argv)
     warnings.filterwarnings("ignore")
     # compile the numba kernels outside the timings
@@ -224,6 +226,13 @@ def main(argv=None):
     linear_sum_assignment(cw, method="sparse")
     linear_sum_assignment(cw, method="auction")
     assign(pw, gw, method="sparse")
+    if args.sizes:
+        sizes = [int(x) for x in args.sizes.split(",")]
+        rows = solver_rows(sizes, ["euclidean", "sqeuclidean"], 5, auction_max=1024,
+                           lp_max=128, linprog_max=128)
+        print_table(rows, title="assignment solvers (median seconds per solve)",
+                    as_json=args.json)
+        return 0
     if args.quick:
         sizes, repeat = [8, 32, 128], 3
         rows = solver_rows(sizes, ["euclidean", "sqeuclidean"], repeat, auction_max=128,

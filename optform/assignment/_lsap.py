@@ -24,7 +24,7 @@ METHODS = ("lp", "lsa", "auction", "auto", "sparse")
 #: ``method="auto"`` uses the certified sparse solver from this many rows on
 #: (square-ish, dense finite matrices); below it scipy's dense solver is faster
 #: (see benchmarks/bench_assignment.py).
-AUTO_SPARSE_MIN = 768
+AUTO_SPARSE_MIN = 512
 
 _AUTO_SIZE = AUTO_SPARSE_MIN * AUTO_SPARSE_MIN
 _MSG_INVALID = "matrix contains invalid numeric entries"

@@ -97,6 +97,13 @@ def cost_matrix(positions, slots, cost: str = "euclidean") -> np.ndarray:
         raise ShapeMismatchError(
             f"positions have {p.shape[1]} coordinates and slots {g.shape[1]}: expected the same"
         )
+    return _costs(p, g, cost)
+
+
+def _costs(p, g, cost):
+    """Cost matrix of validated (N, d), (M, d) arrays."""
+    from scipy.spatial.distance import cdist
+
     return cdist(p, g, "sqeuclidean" if cost == "sqeuclidean" else "euclidean")
 
 
@@ -224,7 +231,7 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
                 f"method={method!r} is invalid with objective='bottleneck': "
                 "expected 'auto' or 'lsa'"
             )
-        c = cost_matrix(p, g, cost)
+        c = _costs(p, g, cost)
         d = c if not squared else np.sqrt(c)
         col4row, t = bottleneck_assignment(d, tiebreak=c)
         stats["threshold"] = t
@@ -232,7 +239,7 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
     elif method == "distributed":
         from ._distributed import distributed_auction
 
-        c = cost_matrix(p, g, cost)
+        c = _costs(p, g, cost)
         res = distributed_auction(c, _adjacency(n, graph) if adj is None else adj,
                                   learn_round=learn, eps=eps)
         col4row = res.col4row
@@ -244,13 +251,13 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
         from ._sparse import solve_points_sparse
 
         def fallback():
-            return linear_sum_assignment(cost_matrix(p, g, cost), method="lsa")[1]
+            return linear_sum_assignment(_costs(p, g, cost), method="lsa")[1]
 
         col4row, _, _, st = solve_points_sparse(p, g, squared=squared, fallback=fallback)
         stats.update(st.as_dict())
         used = "sparse" if not st.fallback else "lsa"
     else:
-        c = cost_matrix(p, g, cost)
+        c = _costs(p, g, cost)
         if method == "auto":
             used = "lsa"
         if method == "auction":
