@@ -88,7 +88,6 @@ def cost_matrix(positions, slots, cost: str = "euclidean") -> np.ndarray:
     array([[7., 4.],
            [8., 5.]])
     """
-    from scipy.spatial.distance import cdist
 
     check_choice("cost", cost, COSTS)
     p = as_positions("positions", positions)
