@@ -1,0 +1,131 @@
+"""Audit of the self-triggered rules (SPEC 4; [P] 4.3, eq 43, Fig 11).
+
+[P] claims its rule (eq 43) "guarantees convergence due to the decreasing
+potential" and, letting only the triggering vehicle surface, gives "less total
+control updates" than the rule of [1] (DFJ), where neighbours surface too.
+
+This study runs paper (eq 43 as printed, with and without tau_min),
+corrected, relative, dfj and a common period across path, ring, star,
+complete and random geometric graphs (consensus, N = 8, seeded random initial
+positions) and counts, per rule and graph: total surfacings, runs with an
+exact increase of V = 1/2 x^T L x (:func:`optform.comm.trigger_lyapunov_audit`),
+deadlocks (Zeno) and the time V needs to fall below 1e-4 V0.
+
+Where we agree with [P]: the clamped rules converge (tau_max_i < 1/(K n_i)).
+Where we do not: without tau_min the paper's rule deadlocks (f(0) > 0 from
+the gamma term); V increases under the paper, corrected and relative rules
+(predictions broken by neighbours that surface mid-interval); only dfj is
+monotone. Whether the paper's rule needs fewer total surfacings than dfj is
+answered per graph in ``fewer_total_updates`` (JSON), not assumed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import optform
+from optform.comm import CommonPeriod, SelfTriggered, trigger_lyapunov_audit
+from optform.graphs import named
+from studies._common import plt, write_outputs
+
+RULES = {
+    "paper (tau_min=0)": lambda: SelfTriggered("paper", tau_min=0.0),
+    "paper": lambda: SelfTriggered("paper"),
+    "corrected": lambda: SelfTriggered("corrected"),
+    "relative": lambda: SelfTriggered("relative"),
+    "dfj": lambda: SelfTriggered("dfj"),
+    "dfj (tau_min=0)": lambda: SelfTriggered("dfj", tau_min=0.0),
+}
+
+
+def _graphs(n):
+    return {"path": named("path", n), "ring": named("ring", n), "star": named("star", n),
+            "complete": named("complete", n),
+            "random": optform.graphs.random_geometric(n, rng=3)}
+
+
+def converge_time(sc, res, frac=1e-4):
+    """First sample time after which V = 1/2 x^T M x stays below ``frac`` V0."""
+    m = sc.law.matrices(sc.topology, sc.formation.points, sc.pinning)[0]
+    e = (res.positions - res.references)[:, :, 0]
+    v = 0.5 * np.einsum("tn,tn->t", e, (m @ e.T).T)
+    end = res.stats.get("horizon_reached", sc.horizon)
+    keep = res.t <= end
+    above = np.flatnonzero((v > frac * v[0]) & keep)
+    if above.size == 0:
+        return 0.0
+    if above[-1] + 1 >= keep.sum():
+        return None
+    return float(res.t[above[-1] + 1])
+
+
+def run_case(topo, rule, model, x0, horizon):
+    sc = optform.Scenario(topology=topo, formation=np.zeros(topo.n), pinning=0.0, initial=x0,
+                          horizon=horizon, samples=801, communication=model)
+    res = optform.simulate(sc, progress=False)
+    audit = trigger_lyapunov_audit(sc, res)
+    return {"surfacings": res.stats["surfacings"], "V_increase_intervals": audit["increases"],
+            "deadlock": res.stats["deadlock"] is not None,
+            "deadlock_time": res.stats["deadlock"]["time"] if res.stats["deadlock"] else None,
+            "convergence_time": converge_time(sc, res),
+            "clamp_min": res.stats["clamp_min_count"], "clamp_max": res.stats["clamp_max_count"]}
+
+
+def main(out_dir="optform-out/studies", quick=False) -> dict:
+    n = 4 if quick else 8
+    trials = 1 if quick else 4
+    horizon = 1.0 if quick else 20.0
+    graphs = _graphs(n)
+    rules = dict(RULES)
+    if quick:  # smoke test: the deadlocking variants cost 1000 zero intervals each
+        rules = {k: v for k, v in rules.items() if "tau_min=0" not in k}
+        graphs = {k: graphs[k] for k in ("path", "complete")}
+    rng = np.random.default_rng(2024)
+    inits = [rng.uniform(-5, 5, n) for _ in range(trials)]
+    table = {}
+    for gname, topo in graphs.items():
+        period = 0.99 / float(topo.laplacian().diagonal().max())
+        models = {k: f() for k, f in rules.items()} | {"periodic": CommonPeriod(period)}
+        for rname, model in models.items():
+            runs = [run_case(topo, rname, model, x0, horizon) for x0 in inits]
+            conv = [r["convergence_time"] for r in runs]
+            table.setdefault(gname, {})[rname] = {
+                "surfacings_mean": float(np.mean([r["surfacings"] for r in runs])),
+                "runs_with_V_increase": int(sum(r["V_increase_intervals"] > 0 for r in runs)),
+                "V_increase_intervals": int(sum(r["V_increase_intervals"] for r in runs)),
+                "deadlocks": int(sum(r["deadlock"] for r in runs)),
+                "converged_runs": int(sum(c is not None for c in conv)),
+                "convergence_time_mean": float(np.mean([c for c in conv if c is not None]))
+                if any(c is not None for c in conv) else None,
+                "clamp_min_mean": float(np.mean([r["clamp_min"] for r in runs])),
+                "runs": trials}
+    fewer = {g: {"paper": t["paper"]["surfacings_mean"], "dfj": t["dfj"]["surfacings_mean"],
+                 "paper_fewer": t["paper"]["surfacings_mean"] < t["dfj"]["surfacings_mean"]}
+             for g, t in table.items()}
+    names = list(next(iter(table.values())).keys())
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    width = 0.8 / len(names)
+    xs = np.arange(len(graphs))
+    for k, rn in enumerate(names):
+        axes[0].bar(xs + k * width, [table[g][rn]["surfacings_mean"] for g in graphs], width,
+                    label=rn)
+        axes[1].bar(xs + k * width, [table[g][rn]["runs_with_V_increase"] for g in graphs],
+                    width, label=rn)
+    for ax, title in zip(axes, ("mean surfacings per run", f"runs with V increase (of {trials})"),
+                         strict=True):
+        ax.set_xticks(xs + 0.4 - width / 2, list(graphs))
+        ax.set_title(title)
+    axes[0].set_yscale("log")
+    axes[1].legend(fontsize=7)
+    fig.suptitle(f"self-triggered rules, consensus N={n}, T={horizon:g} s")
+    numbers = {"n": n, "trials": trials, "horizon": horizon, "table": table,
+               "fewer_total_updates": fewer,
+               "claim_paper_fewer_updates_holds_on": [g for g, f in fewer.items()
+                                                      if f["paper_fewer"]]}
+    return write_outputs("audit_trigger_rules", out_dir, numbers, fig)
+
+
+if __name__ == "__main__":
+    import json
+
+    print(json.dumps(main()["fewer_total_updates"], indent=2))
