@@ -22,9 +22,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks._runner import compare, print_table, single_thread  # noqa: E402
-
 import optform  # noqa: E402
+from benchmarks._runner import compare, print_table, single_thread  # noqa: E402
 from optform.comm import SelfTriggered, next_trigger_time  # noqa: E402
 
 

@@ -1,0 +1,75 @@
+"""[P] Fig 11: the rule of [1] (DFJ, neighbours surface with the triggering vehicle)
+next to the paper's rule (eq 43, only the triggering vehicle surfaces), N = 4.
+
+[P] shows consensus trajectories with asterisks at the updates and says: "there
+are more individual triggering instances in the new application. However ...
+there are less total control updates in the new control".
+
+Set-up (not stated in [P]; ours): consensus on a path of 4, K = 1, x0 = [0, 1, 3, 6],
+sigma = 0.5, default a and clamps (tau_max_i = 0.99/(K n_i), tau_min = 0.01 tau_max_i).
+The paper's rule needs tau_min: without it it deadlocks at the first old
+neighbour record (reported in the JSON). We count every surfacing (a surfacing
+is a control update): the claim of fewer total updates does not hold here
+(measured: 135 dfj vs 2524 paper surfacings at T = 12 s); almost every interval
+of the paper's rule is its tau_min clamp (f(0) > 0 from the gamma term), so its
+count is set by tau_min, not by the trigger condition.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import optform
+from optform.comm import SelfTriggered, trigger_lyapunov_audit
+from optform.graphs import named
+from studies._common import plt, write_outputs
+
+X0 = [0.0, 1.0, 3.0, 6.0]
+
+
+def _run(model, horizon, topo):
+    sc = optform.Scenario(topology=topo, formation=np.zeros(4), pinning=0.0, initial=X0,
+                          horizon=horizon, samples=801, communication=model)
+    res = optform.simulate(sc, progress=False)
+    return sc, res
+
+
+def main(out_dir="optform-out/studies", quick=False) -> dict:
+    horizon = 3.0 if quick else 12.0
+    topo = named("path", 4)
+    cases = {"dfj [1]": SelfTriggered("dfj"), "paper eq 43": SelfTriggered("paper")}
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    numbers = {"topology": topo.name, "x0": X0, "horizon": horizon, "runs": {}}
+    for ax, (name, model) in zip(axes, cases.items(), strict=True):
+        sc, res = _run(model, horizon, topo)
+        audit = trigger_lyapunov_audit(sc, res)
+        for i in range(4):
+            line, = ax.plot(res.t, res.positions[:, i, 0], lw=1.2)
+            ev = res.events
+            sel = (ev.vehicle == i) & (ev.time > 0)
+            ax.plot(ev.time[sel], ev.position[sel, 0], "*", color=line.get_color(), ms=5)
+        counts = res.surfacings_per_vehicle()
+        ax.set_title(f"{name}: {int(counts.sum())} surfacings")
+        ax.set_xlabel("t (s)")
+        numbers["runs"][name] = {
+            "surfacings": int(counts.sum()), "per_vehicle": counts.tolist(),
+            "trigger_events": int(np.unique(res.events.time[res.events.time > 0]).size),
+            "V_increase_intervals": audit["increases"], "clamp_min": res.stats["clamp_min_count"],
+            "clamp_max": res.stats["clamp_max_count"], "deadlock": res.stats["deadlock"],
+            "V_end_over_V0": audit["V_end"] / audit["V0"]}
+    axes[0].set_ylabel("x")
+    _, res0 = _run(SelfTriggered("paper", tau_min=0.0), horizon, topo)
+    numbers["paper_without_tau_min"] = {"deadlock": res0.stats["deadlock"]}
+    r = numbers["runs"]
+    numbers["paper_fewer_total_updates"] = r["paper eq 43"]["surfacings"] < r["dfj [1]"]["surfacings"]
+    numbers["paper_more_trigger_instants"] = (r["paper eq 43"]["trigger_events"]
+                                              > r["dfj [1]"]["trigger_events"])
+    fig.suptitle("[P] Fig 11: consensus N=4 (path); asterisks = surfacings")
+    return write_outputs("fig11_dfj_vs_paper", out_dir, numbers, fig)
+
+
+if __name__ == "__main__":
+    import json
+
+    out = main()
+    print(json.dumps({k: out[k] for k in ("runs", "paper_fewer_total_updates")}, indent=2))

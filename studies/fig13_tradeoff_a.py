@@ -1,0 +1,86 @@
+"""[P] Fig 13: the trade-off in the constant a (surfacings vs convergence).
+
+[P]: "The smaller we make a, the greater the number of triggering instances, and
+the more closely the trajectory models a first order differential equation";
+"a distinct tradeoff between the convergence behavior and the number of
+triggering conditions".
+
+Ours: curves of total surfacings and convergence time (V = 1/2 e^T M e below
+1e-4 V0) against a, for dfj (a in (0, 2/r_i), its threshold
+mu = sigma a r (2 - a r) peaks at a r = 1) and for the paper's rule (eq 43,
+a in (0, 2/(3 n_i)), beta of eq 33 peaks at a = 1/(3 n_i)); consensus on a
+path of 4, K = 1, seeded x0, sigma = 0.5. Agreement with [P]: for small a, more
+surfacings for dfj. Disagreement (measured, T = 25 s): the dependence is not
+monotone -- dfj's surfacings fall from 406 (a = 0.025) to 241 near the peak of
+its threshold and rise again to 407 at a = 0.475, while the convergence time
+hardly moves (6.5-7.1 s, set by the tau_max clamp); the paper's rule needs
+3900-8400 surfacings, most of them tau_min clamps (f(0) > 0), and they grow
+with a, the opposite of [P]'s statement.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import optform
+from optform.comm import SelfTriggered
+from optform.graphs import named
+from studies._common import plt, write_outputs
+
+
+def _conv_time(sc, res, frac=1e-4):
+    m = sc.law.matrices(sc.topology, sc.formation.points, sc.pinning)[0]
+    e = (res.positions - res.references)[:, :, 0]
+    v = 0.5 * np.einsum("tn,tn->t", e, (m @ e.T).T)
+    above = np.flatnonzero(v > frac * v[0])
+    if above.size and above[-1] + 1 >= v.size:
+        return None
+    return float(res.t[above[-1] + 1]) if above.size else 0.0
+
+
+def main(out_dir="optform-out/studies", quick=False) -> dict:
+    topo = named("path", 4)
+    x0 = [0.0, 1.0, 3.0, 6.0]
+    horizon = 3.0 if quick else 25.0
+    k = 3 if quick else 12
+    # fractions of each rule's admissible range (r_max = 4, n_max = 2 on the path)
+    grids = {"dfj": np.linspace(0.05, 0.95, k) * 2.0 / 4.0,
+             "paper": np.linspace(0.05, 0.95, k) * 2.0 / (3.0 * 2.0)}
+    curves = {}
+    for rule, grid in grids.items():
+        rows = []
+        for a in grid:
+            sc = optform.Scenario(topology=topo, formation=np.zeros(4), pinning=0.0,
+                                  initial=x0, horizon=horizon, samples=1001,
+                                  communication=SelfTriggered(rule, a=float(a)))
+            res = optform.simulate(sc, progress=False)
+            rows.append({"a": float(a), "surfacings": res.stats["surfacings"],
+                         "convergence_time": _conv_time(sc, res),
+                         "clamp_min": res.stats["clamp_min_count"],
+                         "deadlock": res.stats["deadlock"] is not None})
+        curves[rule] = rows
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for rule, rows in curves.items():
+        a = [r["a"] for r in rows]
+        axes[0].plot(a, [r["surfacings"] for r in rows], "o-", label=rule)
+        axes[1].plot(a, [np.nan if r["convergence_time"] is None else r["convergence_time"]
+                         for r in rows], "o-", label=rule)
+    axes[0].set(xlabel="a", ylabel="total surfacings", yscale="log")
+    axes[1].set(xlabel="a", ylabel="convergence time (s), V < 1e-4 V0")
+    axes[0].legend()
+    fig.suptitle("[P] Fig 13: trade-off in a (consensus, path of 4)")
+    mono = {rule: bool(np.all(np.diff([r["surfacings"] for r in rows]) <= 0))
+            for rule, rows in curves.items()}
+    numbers = {"x0": x0, "horizon": horizon, "curves": curves,
+               "surfacings_monotone_decreasing_in_a": mono}
+    return write_outputs("fig13_tradeoff_a", out_dir, numbers, fig)
+
+
+if __name__ == "__main__":
+    import json
+
+    out = main()
+    print(json.dumps(out["surfacings_monotone_decreasing_in_a"]))
+    for rule, rows in out["curves"].items():
+        for r in rows:
+            print(rule, round(r["a"], 4), r["surfacings"], r["convergence_time"], r["clamp_min"])
