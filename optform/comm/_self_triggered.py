@@ -267,11 +267,13 @@ class SelfTriggered(SampledModel):
         surfaced = np.asarray(surfaced, dtype=np.int64)
         const = self.constants(state)
         if self.rule in ("dfj", "relative"):
-            idx = surfaced
+            idx = np.unique(surfaced)
             if self.rule == "dfj":
                 _, js, _ = _gather(state, surfaced)
                 idx = np.union1d(surfaced, js)  # everyone whose z_i' changed
-            A, B, C = self._relative_coeffs(state, idx, np.isin(idx, surfaced), t, const["mu"])
+            fresh = np.zeros(idx.size, bool)
+            fresh[np.searchsorted(idx, surfaced)] = True  # idx is sorted and holds surfaced
+            A, B, C = self._relative_coeffs(state, idx, fresh, t, const["mu"])
         else:
             idx = surfaced
             A, B, C = self._paper_coeffs(state, idx, t, const)

@@ -25,7 +25,7 @@ except ImportError:  # pragma: no cover - exercised only without numba
 __all__ = ["next_trigger_time"]
 
 #: arrays at least this large go through the compiled loop (when numba is there)
-COMPILED_MIN_SIZE = 64
+COMPILED_MIN_SIZE = 1
 
 
 def next_trigger_time(A, B, C):
@@ -74,7 +74,7 @@ def next_trigger_time(A, B, C):
         shape = a.shape
         out = _roots_compiled(np.ascontiguousarray(a).ravel(), np.ascontiguousarray(b).ravel(),
                               np.ascontiguousarray(c).ravel())
-        return out.reshape(shape)
+        return float(out[0]) if scalar else out.reshape(shape)
     out = _roots_numpy(np.atleast_1d(a), np.atleast_1d(b), np.atleast_1d(c))
     return float(out[0]) if scalar else out
 

@@ -60,7 +60,10 @@ def test_against_dense_scan_on_random_quadratics():
     (-1.0, -1.0, 0.0, np.inf),       # C = 0, B < 0, A < 0
 ])
 def test_degenerate_cases(a, b, c, expected):
-    assert next_trigger_time(a, b, c) == expected
+    from optform.comm._trigger import _roots_numpy
+
+    assert next_trigger_time(a, b, c) == expected          # compiled path
+    assert _roots_numpy(*(np.array([v]) for v in (a, b, c)))[0] == expected
 
 
 def test_free_of_cancellation():
