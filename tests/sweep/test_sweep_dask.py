@@ -41,8 +41,12 @@ def test_scheduler_that_does_not_answer_fails_within_the_timeout(tmp_path):
 
 @pytest.fixture(scope="module")
 def cluster():
-    c = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                 dashboard_address=None, silence_logs=50)
+    import warnings
+
+    with warnings.catch_warnings():  # another cluster may hold port 8787: any port will do
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        c = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                     dashboard_address=None, silence_logs=50)
     yield c
     c.close()
 
