@@ -29,9 +29,11 @@ def run_study_sweep(design, out: Path, name: str, *, quick: bool, resume: bool,
     if executor is None:
         executor = "serial" if quick else "processes"
     summary = run(design, db, executor=executor, workers=workers, progress=not quick)
+    keys = {c.key for c in design.cases()}
     with ResultStore(db) as st:
-        recs = st.records(sweep=design.name)
-        st.to_csv(out / f"{name}_cases.csv", sweep=design.name)
+        # only this design's cases (a resumed database may hold others of the same name)
+        recs = [r for r in st.records(sweep=design.name) if r["key"] in keys]
+    write_csv(recs, out / f"{name}_cases.csv")
     return summary, recs
 
 
