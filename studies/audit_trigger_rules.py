@@ -11,12 +11,25 @@ positions) and counts, per rule and graph: total surfacings, runs with an
 exact increase of V = 1/2 x^T L x (:func:`optform.comm.trigger_lyapunov_audit`),
 deadlocks (Zeno) and the time V needs to fall below 1e-4 V0.
 
-Where we agree with [P]: the clamped rules converge (tau_max_i < 1/(K n_i)).
-Where we do not: without tau_min the paper's rule deadlocks (f(0) > 0 from
-the gamma term); V increases under the paper, corrected and relative rules
-(predictions broken by neighbours that surface mid-interval); only dfj is
-monotone. Whether the paper's rule needs fewer total surfacings than dfj is
-answered per graph in ``fewer_total_updates`` (JSON), not assumed.
+Findings (N = 8, 4 seeded runs per cell, T = 20 s; numbers in the JSON):
+
+* paper without tau_min deadlocks in every run on every graph (1000 re-triggers
+  at xi = 0 after the first old neighbour record: f(0) > 0 from the gamma term);
+  with tau_min (default 0.01 tau_max_i) it runs, but most of its intervals are
+  the tau_min clamp (path: 5320 of 6127 surfacings), and V = 1/2 x^T L x
+  increased in 3 of 4 runs on path, ring and star.
+* dfj: V never increased (as proven); the pure rule (tau_min = 0) is Zeno in
+  almost every run (z_i passing through zero while neighbours move).
+* corrected and relative with the default clamp: no V increase measured,
+  convergence in every run; relative without tau_max (``tau_max=inf``) loses
+  that (SPEC 4 saw V' > 0 in 298 of 300 runs; a separate check of ours on 30
+  random geometric graphs: 30 of 30).
+* a common period 0.99/(K n_max) converges but V (the continuous-time
+  function) rises inside intervals in most runs.
+* [P]'s "fewer total updates": the paper's rule needs more surfacings than dfj
+  on path (6127 vs 670), ring (3631 vs 640), star (13879 vs 2976) and the
+  random graph (25196 vs 1290); only on the complete graph, where a dfj
+  trigger makes all 8 vehicles surface, is it fewer (46982 vs 71222).
 """
 
 from __future__ import annotations
@@ -33,6 +46,7 @@ RULES = {
     "paper": lambda: SelfTriggered("paper"),
     "corrected": lambda: SelfTriggered("corrected"),
     "relative": lambda: SelfTriggered("relative"),
+    "relative (tau_max=inf)": lambda: SelfTriggered("relative", tau_max=float("inf")),
     "dfj": lambda: SelfTriggered("dfj"),
     "dfj (tau_min=0)": lambda: SelfTriggered("dfj", tau_min=0.0),
 }
@@ -78,7 +92,7 @@ def main(out_dir="optform-out/studies", quick=False) -> dict:
     graphs = _graphs(n)
     rules = dict(RULES)
     if quick:  # smoke test: the deadlocking variants cost 1000 zero intervals each
-        rules = {k: v for k, v in rules.items() if "tau_min=0" not in k}
+        rules = {k: v for k, v in rules.items() if "=" not in k}
         graphs = {k: graphs[k] for k in ("path", "complete")}
     rng = np.random.default_rng(2024)
     inits = [rng.uniform(-5, 5, n) for _ in range(trials)]
