@@ -24,8 +24,9 @@ Findings (N = 8, 4 seeded runs per cell, T = 20 s; numbers in the JSON):
   convergence in every run; relative without tau_max (``tau_max=inf``) loses
   that (SPEC 4 saw V' > 0 in 298 of 300 runs; a separate check of ours on 30
   random geometric graphs: 30 of 30).
-* a common period 0.99/(K n_max) converges but V (the continuous-time
-  function) rises inside intervals in most runs.
+* a common period 0.99/(K n_max) converges (slowly on the ring: not below
+  1e-4 V0 within 20 s) but V (the continuous-time function) rises inside
+  intervals in 14 of 20 runs.
 * [P]'s "fewer total updates": the paper's rule needs more surfacings than dfj
   on path (6127 vs 670), ring (3631 vs 640), star (13879 vs 2976) and the
   random graph (25196 vs 1290); only on the complete graph, where a dfj

@@ -11,6 +11,7 @@
   :func:`sphere_extremum` (CasADi ``nlpsol``).
 """
 
+from ._certify import TriggerCertificate, certify_trigger
 from ._check import MarginCheck, SideCheck
 from ._closed_loop import ClosedLoop, closed_loop
 from ._delay import simulate_delay
@@ -46,4 +47,5 @@ __all__ = [
     "sdp_decay_rate", "SDPCertificate", "certified_rate",
     "symbolic_lyapunov", "SymbolicLyapunov", "sphere_extremum", "SphereExtremum",
     "certify_decrease", "quadratic_form_extremum",
+    "certify_trigger", "TriggerCertificate",
 ]

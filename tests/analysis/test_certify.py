@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import optform
-from optform.analysis._certify import certify_trigger, scenario_to_toml
+from optform.analysis import certify_trigger
+from optform.analysis._certify import scenario_to_toml
 from optform.errors import InvalidParameterError, UnknownNameError
 from optform.graphs import named
 
