@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import functools
 import io
 import json
 import pstats
@@ -273,102 +272,6 @@ def profile_breakdown(n, horizon, topology=None):
     return rows
 
 
-def _last_vectorised(self, t):
-    """Index of each vehicle's last event at or before ``t`` (-1 if none), exactly:
-    event times become integer ranks among the distinct event times, so the key
-    ``vehicle * (U + 1) + rank`` is sorted (events are ordered by vehicle, time)."""
-    if getattr(self, "_bench_key", None) is None:
-        uniq = np.unique(self.time)
-        rank = np.searchsorted(uniq, self.time)
-        self._bench_uniq = uniq
-        self._bench_key = self.vehicle.astype(np.int64) * (uniq.size + 1) + rank
-    uniq = self._bench_uniq
-    rq = np.searchsorted(uniq, t, side="right")           # distinct times <= t
-    q = np.arange(self.n, dtype=np.int64) * (uniq.size + 1) + rq - 1
-    idx = np.searchsorted(self._bench_key, q, side="right") - 1
-    return np.where(idx >= self.starts[:-1], idx, -1)
-
-
-def what_if(n, horizons, repeat, topology=None, ref_n=512):
-    """Measure two proposed engine changes by patching them in for this process only
-    (restored afterwards; optform's files are not changed):
-
-    * ``as_ticks`` on the unique values (``np.unique`` + ``return_inverse``): the same
-      ticks, one Fraction per distinct period/offset instead of one per vehicle;
-    * ``IndividualPeriods._ticks`` computed once per model (here: lru_cache), for
-      the reference loop, which recomputes it at every event group;
-    * ``PiecewiseLinear._last`` vectorised (:func:`_last_vectorised`);
-    * no event-time union in the sample grid (``SAMPLE_EVENT_LIMIT = 0``): at
-      N = 1e4 the union makes ``T`` = grid + every distinct event time (a 0.01 s grid
-      gives up to 100 per second), so the ``(T, N, d)`` outputs, references and V
-      dominate. Exactness is unaffected: ``positions_at`` uses the events table.
-    """
-    import optform.comm._models as models
-    import optform.sim._engine as engine
-    import optform.sim._trajectory as trajectory
-
-    orig_ticks, orig_limit = models.as_ticks, engine.SAMPLE_EVENT_LIMIT
-    orig_method = models.IndividualPeriods._ticks
-    orig_last = trajectory.PiecewiseLinear._last
-
-    def as_ticks_unique(values, *a, **k):
-        uniq, inv = np.unique(np.asarray(values, dtype=float), return_inverse=True)
-        got = orig_ticks(uniq, *a, **k)
-        return None if got is None else (got[0][inv], got[1])
-
-    variants = {"as is": (orig_ticks, orig_limit),
-                "unique as_ticks": (as_ticks_unique, orig_limit),
-                "unique as_ticks + no event-time samples": (as_ticks_unique, 0)}
-    rows = []
-
-    def measure(label, pb, engine_name, reps):
-        res = pb.run_optform(engine_name)
-        walls = []
-        for _ in range(reps):
-            t0 = time.perf_counter()
-            res = pb.run_optform(engine_name)
-            walls.append(time.perf_counter() - t0)
-        w = statistics.median(walls)
-        surf = res.stats["surfacings"]
-        rows.append({"variant": label, "engine": engine_name, "N": pb.n,
-                     "horizon_s": pb.horizon, "surfacings": surf,
-                     "samples_T": int(res.t.size), "simulate_s": w, "surf_per_s": surf / w,
-                     "target_met": bool(pb.n >= 10_000 and surf / w >= TARGET)})
-        return pb.eval_result(res)
-
-    try:
-        for h in horizons:
-            pb = Problem(n, h, topology=topology)
-            exact = None
-            for label, (ticks_fn, limit) in variants.items():
-                if limit and h > 50:  # as-is sample grid: (T ~ 100 h) x N x d arrays, GBs
-                    continue
-                models.as_ticks, engine.SAMPLE_EVENT_LIMIT = ticks_fn, limit
-                pos = measure(label, pb, "compiled", repeat)
-                exact = pos if exact is None else exact
-                rows[-1]["max_err_vs_first"] = float(np.max(np.abs(pos - exact)))
-        models.as_ticks, engine.SAMPLE_EVENT_LIMIT = orig_ticks, orig_limit
-        pb = Problem(ref_n, 3.0)
-        pos0 = measure("as is", pb, "reference", 1)
-        rows[-1]["max_err_vs_first"] = 0.0
-        # the reference loop calls IndividualPeriods.schedule -> _ticks -> as_ticks at
-        # every event group; proposed: compute the ticks once per model
-        models.IndividualPeriods._ticks = functools.lru_cache(maxsize=64)(orig_method)
-        pos = measure("IndividualPeriods._ticks cached", pb, "reference", 1)
-        rows[-1]["max_err_vs_first"] = float(np.max(np.abs(pos - pos0)))
-        # then ~90 % of the reference loop is PiecewiseLinear._last (a Python loop of
-        # one searchsorted per vehicle per time), used to add the event instants to
-        # the samples; proposed: one exact integer searchsorted for all vehicles
-        trajectory.PiecewiseLinear._last = _last_vectorised
-        pos = measure("cached _ticks + vectorised PiecewiseLinear._last", pb, "reference", 1)
-        rows[-1]["max_err_vs_first"] = float(np.max(np.abs(pos - pos0)))
-    finally:
-        models.as_ticks, engine.SAMPLE_EVENT_LIMIT = orig_ticks, orig_limit
-        models.IndividualPeriods._ticks = orig_method
-        trajectory.PiecewiseLinear._last = orig_last
-    return rows
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short run (< 1 min)")
@@ -376,12 +279,12 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.quick:
         sizes, horizon, repeat = (4, 64, 512), 3.0, 2
-        tp_horizons, tp_repeat, wi_horizons = (5.0,), 2, (5.0,)
+        tp_horizons, tp_repeat = (5.0, 20.0), 2
         graphs = ("circulant6",)
         ref_max_n, dense_max_n = 64, 512
     else:
         sizes, horizon, repeat = (4, 64, 512, 4096), 5.0, 5
-        tp_horizons, tp_repeat, wi_horizons = (5.0, 20.0), 3, (20.0, 100.0)
+        tp_horizons, tp_repeat = (5.0, 20.0, 100.0), 3
         graphs = ("ring", "circulant6")
         ref_max_n, dense_max_n = 512, 4096
     out = {}
@@ -393,8 +296,6 @@ def main(argv=None) -> int:
         out["side_by_side"] = side_by_side(sizes, horizon, repeat, ref_max_n, dense_max_n)
         out["throughput"] = throughput(10_000, tp_horizons, tp_repeat, graphs)
         out["profile"] = profile_breakdown(10_000, tp_horizons[-1], circulant(10_000, 3))
-        out["what_if"] = what_if(10_000, wi_horizons, tp_repeat, circulant(10_000, 3),
-                                 ref_n=ref_max_n)
     out["meta"] = {"quick": args.quick, "blas_threads": 1, "horizon_side_by_side": horizon,
                    "repeat": repeat, "target_surf_per_s": TARGET,
                    "target_met": all(r["target_met"] for r in out["throughput"]),
@@ -411,7 +312,6 @@ def main(argv=None) -> int:
     print_table(out["throughput"],
                 title=f"throughput at N = 1e4 (target {TARGET:.0e} surfacings/s)")
     print_table(out["profile"], title="where the time goes (one compiled simulate, cProfile)")
-    print_table(out["what_if"], title="proposed engine changes, patched in for this process only")
     print(f"\ntarget met: {out['meta']['target_met']}; elapsed {out['meta']['elapsed_s']:.1f} s")
     return 0
 
