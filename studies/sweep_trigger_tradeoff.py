@@ -18,13 +18,20 @@ the mean) and 10-90 % ranges. Rule: ``"dfj"`` (the sound rule; SPEC 4), whose
 trigger constant is mu_i = sigma a r_i (2 - a r_i).
 
 Where we agree: for a r_i <= 1, a smaller ``a`` means more surfacings, and so
-does a smaller sigma. Where we do not: the effect of ``a`` is not monotone --
-mu_i is symmetric about a r_i = 1, so a = 0.3 (a r_i = 1.5) behaves like
-a = 0.1 (a r_i = 0.5); and the convergence time changes far less than the
-number of surfacings (the paper's "more first order" runs buy little speed for
-the extra communication), so the trade-off is steep on the communication side.
-Without ``tau_min`` the dfj rule with a = 0.01 stopped in a deadlock (Zeno) on
-some seeds in our checks, which is why the sweep uses tau_min = 0.01 s.
+does a smaller sigma. Where we do not: (1) with the sound dfj rule there is no
+trade-off to tune -- the runs that communicate more do *not* converge faster.
+Measured here (300 seeds, mean and 95 % CI): a = 0.02 gives 412 [403, 421]
+surfacings and 10.44 [10.27, 10.60] s, a = 0.2 gives 262 [257, 266] surfacings
+and 9.95 [9.79, 10.12] s; sigma = 0.1 gives 404 [396, 413] and 10.42 s,
+sigma = 0.9 gives 232 [229, 235] and 9.88 s. The convergence time moves by
+half a second while the communication changes by 40-60 %, in the direction
+that favours less communication. (2) The effect of ``a`` is not monotone:
+mu_i is symmetric about a r_i = 1, so a = 0.3 (a r_i = 1.5) gives exactly the
+runs of a = 0.1 (a r_i = 0.5) -- identical numbers in the JSON. No run was
+Zeno and V never increased (dfj is monotone, SPEC 4). Without ``tau_min`` the
+dfj rule with a = 0.01 stopped in a deadlock (Zeno) on a seed we tried
+(ring of 5, seed 1: 3606 surfacings, then stuck), which is why the sweep uses
+tau_min = 0.01 s.
 
 If the self-triggered model is not registered (``"self_triggered"`` not in
 ``optform.comm.MODEL_REGISTRY``), the study sweeps the common period instead
