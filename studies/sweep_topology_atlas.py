@@ -18,9 +18,26 @@ that time as ln(100) / (K lambda_2) (the slowest non-consensus mode of
 e' = -K L e); the right panel compares. Runs that have not converged by the
 horizon (the 10-vehicle path: ln(100)/lambda_2 = 47 s) count as not
 converged and are left out of the means (the ``converged`` column says how
-many). What the numbers show: denser graphs converge faster but every vehicle
-has more neighbours, so the dfj rule (whose neighbours update when one
-triggers) surfaces more often -- lambda_2 buys speed with communication.
+many; their means are biased low). Surfacings are counted up to that time
+(``surfacings_to_consensus``) as well as over the whole horizon.
+
+What the numbers show (50 seeds per graph, means with 95 % CI, in the JSON):
+the consensus time follows the linear prediction (correlation 0.98 over all
+runs; measured / predicted median 0.81, faster because a random start puts
+only part of its disagreement on the slowest mode): complete N=10 0.37 s,
+star and ring N=6 3.5-4.4 s, ring N=10 9.8 s, path N=6 13.3 s, path N=10
+38 s (8 of 50 runs converged by 40 s). Denser graphs also need fewer
+surfacings to get there (complete N=10: 90, ring N=10: 481, path N=10: 1260),
+except the star, whose hub triggers for all its leaves (N=10: 1107 at
+lambda_2 = 1, against 481 for the ring at lambda_2 = 0.38): degree
+heterogeneity costs communication under dfj, where a vehicle's neighbours
+update whenever it triggers. A finding about the self-triggered rule (not of
+[P]): after convergence the rule keeps surfacing at the tau_min floor, so
+the whole-horizon count is dominated by that chatter (complete N=10: 23 000
+surfacings over 40 s, 90 of them before consensus); the trigger condition is
+scale-invariant for a linear system, so this is round-off-level noise driving
+it once the disagreement is ~1e-16, and an absolute floor on |z_i| would
+remove it.
 
 Without the self-triggered model (``"self_triggered"`` not in
 ``optform.comm.MODEL_REGISTRY``) the sweep uses a common period of 0.1 s
@@ -41,7 +58,8 @@ from studies._sweep_common import run_study_sweep, summarise, write_csv
 
 NAME = "sweep_topology_atlas"
 TOPOLOGIES = ("path", "ring", "star", "complete", "random_geometric")
-METRICS = ["surfacings", "consensus_time", "lambda_2", "predicted_time"]
+METRICS = ["surfacings", "surfacings_to_consensus", "consensus_time", "lambda_2",
+           "predicted_time"]
 TOL = 1e-2  # disagreement tolerance (fraction of its initial value)
 GAIN = 1.0
 
@@ -69,20 +87,22 @@ def designs(quick: bool, seeds: int) -> tuple[str, list[Design]]:
     return model, out
 
 
-def consensus_time(result_path: str, tol: float = TOL) -> float | None:
+def consensus_time(result_path: str, tol: float = TOL) -> tuple[float | None, int | None]:
     """First sample time after which ``|e - mean(e)| <= tol |e(0) - mean(e(0))|`` holds
-    to the end of the run (None if it never does)."""
+    to the end of the run (None if it never does), and the surfacings up to that time."""
     res = optform.Result.load(result_path)
     e = res.errors
     d = np.sqrt(np.sum((e - e.mean(axis=1, keepdims=True)) ** 2, axis=(1, 2)))
-    if d[0] == 0:
-        return 0.0
-    above = np.flatnonzero(d > tol * d[0])
+    above = np.flatnonzero(d > tol * d[0]) if d[0] > 0 else np.array([], int)
     if above.size == 0:
-        return float(res.t[0])
-    if above[-1] + 1 >= d.size:
-        return None
-    return float(res.t[above[-1] + 1])
+        t = float(res.t[0])
+    elif above[-1] + 1 >= d.size:
+        return None, None
+    else:
+        t = float(res.t[above[-1] + 1])
+    ev = res.events
+    after_deploy = ~np.isnan(ev.interval)
+    return t, int(np.sum(after_deploy & (ev.time <= t)))
 
 
 def main(out_dir="optform-out/studies", quick: bool = False, seeds: int | None = None,
@@ -105,8 +125,8 @@ def main(out_dir="optform-out/studies", quick: bool = False, seeds: int | None =
             row["lambda_2"] = lam2
             # continuous communication: the disagreement decays like exp(-K lambda_2 t)
             row["predicted_time"] = float(np.log(1 / TOL) / (sc["gain"] * lam2))
-            row["consensus_time"] = (consensus_time(row["result_path"])
-                                     if row["status"] == "ok" else None)
+            row["consensus_time"], row["surfacings_to_consensus"] = (
+                consensus_time(row["result_path"]) if row["status"] == "ok" else (None, None))
             row["graph"] = f"{sc['topology']['name']} N={sc['topology']['n']}"
         recs += r
     agg = summarise(recs, ["graph"], METRICS, converged="consensus_time")
@@ -131,7 +151,8 @@ def main(out_dir="optform-out/studies", quick: bool = False, seeds: int | None =
         if not rs:
             continue
         kw = {"color": colors[g], "s": 14, "alpha": 0.6, "label": g}
-        axes[0].scatter([r["lambda_2"] for r in rs], [r["surfacings"] for r in rs], **kw)
+        axes[0].scatter([r["lambda_2"] for r in rs], [r["surfacings_to_consensus"] for r in rs],
+                        **kw)
         axes[1].scatter([r["lambda_2"] for r in rs], [r["consensus_time"] for r in rs], **kw)
         axes[2].scatter([r["predicted_time"] for r in rs], [r["consensus_time"] for r in rs],
                         **kw)
@@ -140,14 +161,15 @@ def main(out_dir="optform-out/studies", quick: bool = False, seeds: int | None =
         if row["consensus_time_mean"] is None:
             continue
         x = row["lambda_2_mean"]
-        for ax, m in ((axes[0], "surfacings"), (axes[1], "consensus_time")):
+        for ax, m in ((axes[0], "surfacings_to_consensus"), (axes[1], "consensus_time")):
             ax.errorbar([x], [row[f"{m}_mean"]],
                         yerr=[[row[f"{m}_mean"] - row[f"{m}_ci_low"]],
                               [row[f"{m}_ci_high"] - row[f"{m}_mean"]]],
                         color=colors[g], marker="D", ms=6, mec="k", capsize=3)
     lim = [0, max([r["predicted_time"] for r in ok] + [1.0])]
     axes[2].plot(lim, lim, "k--", lw=0.8, label="y = x")
-    axes[0].set(xscale="log", xlabel="lambda_2(L)", ylabel="surfacings (all vehicles)",
+    axes[0].set(xscale="log", xlabel="lambda_2(L)",
+                ylabel="surfacings until 1 % disagreement",
                 title=f"{model}: communication ({seeds} seeds)")
     axes[1].set(xscale="log", xlabel="lambda_2(L)",
                 ylabel="time to 1 % disagreement (s)", title="convergence")
