@@ -32,12 +32,13 @@ except the star, whose hub triggers for all its leaves (N=10: 1107 at
 lambda_2 = 1, against 481 for the ring at lambda_2 = 0.38): degree
 heterogeneity costs communication under dfj, where a vehicle's neighbours
 update whenever it triggers. A finding about the self-triggered rule (not of
-[P]): after convergence the rule keeps surfacing at the tau_min floor, so
-the whole-horizon count is dominated by that chatter (complete N=10: 23 000
-surfacings over 40 s, 90 of them before consensus); the trigger condition is
-scale-invariant for a linear system, so this is round-off-level noise driving
-it once the disagreement is ~1e-16, and an absolute floor on |z_i| would
-remove it.
+[P]): it never stops surfacing. Its condition is relative (scale-invariant
+for a linear system), so the intervals stay the same as the error shrinks
+(complete N=10, seed 0: median interval 0.0414 s in [0, 0.5] s and still
+0.0409 s in [2, 5] s, with the disagreement at 5e-11), and the count over the
+horizon grows linearly after convergence (complete N=10: 23 000 surfacings
+over 40 s, 90 of them before consensus). A dead band (no trigger while |z_i|
+is below an absolute floor) would stop it.
 
 Without the self-triggered model (``"self_triggered"`` not in
 ``optform.comm.MODEL_REGISTRY``) the sweep uses a common period of 0.1 s
