@@ -111,7 +111,7 @@ def main(out_dir="optform-out/studies", quick: bool = False, seeds: int | None =
     """Run the atlas sweep; write ``sweep_topology_atlas.{png,json,csv}`` and
     ``sweep_topology_atlas_cases.csv`` (every case)."""
     out = prepare_out(out_dir)
-    seeds = seeds or (2 if quick else 100)
+    seeds = seeds or (2 if quick else 50)
     model, designs_ = designs(quick, seeds)
     recs, summaries = [], {}
     for dn in designs_:
