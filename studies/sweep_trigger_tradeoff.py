@@ -20,10 +20,10 @@ trigger constant is mu_i = sigma a r_i (2 - a r_i).
 Where we agree: for a r_i <= 1, a smaller ``a`` means more surfacings, and so
 does a smaller sigma. Where we do not: (1) with the sound dfj rule there is no
 trade-off to tune -- the runs that communicate more do *not* converge faster.
-Measured here (300 seeds, mean and 95 % CI): a = 0.02 gives 412 [403, 421]
-surfacings and 10.44 [10.27, 10.60] s, a = 0.2 gives 262 [257, 266] surfacings
-and 9.95 [9.79, 10.12] s; sigma = 0.1 gives 404 [396, 413] and 10.42 s,
-sigma = 0.9 gives 232 [229, 235] and 9.88 s. The convergence time moves by
+Measured here (1000 seeds, mean and 95 % CI): a = 0.02 gives 414 [409, 419]
+surfacings and 10.41 [10.31, 10.50] s, a = 0.2 gives 263 [260, 265] surfacings
+and 9.93 [9.83, 10.02] s; sigma = 0.1 gives 406 [402, 411] and 10.39 s,
+sigma = 0.9 gives 233 [231, 235] and 9.85 s. The convergence time moves by
 half a second while the communication changes by 40-60 %, in the direction
 that favours less communication. (2) The effect of ``a`` is not monotone:
 mu_i is symmetric about a r_i = 1, so a = 0.3 (a r_i = 1.5) gives exactly the
