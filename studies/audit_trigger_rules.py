@@ -22,7 +22,8 @@ Findings (N = 8, 4 seeded runs per cell, T = 20 s; numbers in the JSON):
   almost every run (z_i passing through zero while neighbours move).
 * corrected and relative with the default clamp: no V increase measured,
   convergence in every run; relative without tau_max (``tau_max=inf``) loses
-  that (SPEC 4 saw V' > 0 in 298 of 300 runs; a separate check of ours on 30
+  both: V rose in 17 of 20 runs and only 7 of 20 converged within 20 s
+  (SPEC 4 saw V' > 0 in 298 of 300 runs; a separate check of ours on 30
   random geometric graphs: 30 of 30).
 * a common period 0.99/(K n_max) converges (slowly on the ring: not below
   1e-4 V0 within 20 s) but V (the continuous-time function) rises inside
