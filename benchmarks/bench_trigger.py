@@ -53,7 +53,7 @@ def bench_roots(m, repeat):
 def bench_sim(sizes, quick):
     rows = []
     for n in sizes:
-        horizon = {4: 30.0, 100: 10.0}.get(n, 0.5 if quick else 1.5)
+        horizon = {4: 30.0, 100: 10.0}.get(n, 0.2 if quick else 0.5)
         if quick:
             horizon = min(horizon, 3.0)
         rng = np.random.default_rng(1)
