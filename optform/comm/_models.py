@@ -121,6 +121,12 @@ class SampledModel(CommunicationModel, ABC):
     def schedule(self, state, surfaced: np.ndarray, t: float) -> Schedule:
         """Next surfacing times after ``surfaced`` updated at ``t``."""
 
+    def lyapunov_matrices(self, closed_loop: list, law_matrices: list) -> list:
+        """Per-axis ``Q`` of the ``V = 1/2 e^T Q e`` that the engine checks (and
+        samples) for this model: by default the law's sound ``V``. Rules proven with
+        another function override this."""
+        return law_matrices
+
     def fixed_schedule(self, n: int, horizon: float):
         """The whole timetable ``(times (E,), vehicles (E,))`` sorted by time then
         vehicle, including the deployment surfacing of everyone at ``t = 0``, if it

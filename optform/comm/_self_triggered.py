@@ -63,6 +63,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from .._validation import (
     check_choice,
@@ -367,6 +368,17 @@ class SelfTriggered(SampledModel):
         B = -2.0 * beta * np.sum(P * Phi, axis=1)
         C = -beta * np.sum(Phi ** 2, axis=1) + self.sigma / (2.0 * n_i[:, 0]) / (2.0 * a) * gamma2
         return A, B, C
+
+    def lyapunov_matrices(self, closed_loop, law_matrices):
+        """dfj is proven with ``V = 1/2 e^T M e`` (DFJ 2012; ``1/2 x^T L x`` in
+        consensus): the engine checks and samples that ``V`` when ``M`` is
+        symmetric. Other rules keep the law's ``V``."""
+        if self.rule != "dfj":
+            return law_matrices
+        mats = [sp.csr_array(m) for m in closed_loop]
+        if any(abs(m - m.T).max() > 0 for m in mats if m.nnz):
+            return law_matrices
+        return mats
 
 
 def _eq49_constants(state, nbrs, a, sigma):

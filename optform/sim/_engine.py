@@ -36,6 +36,8 @@ __all__ = ["simulate", "SAMPLE_EVENT_LIMIT"]
 SAMPLE_EVENT_LIMIT = 2_000_000
 #: exact Lyapunov-rate check at every event in the reference loop up to this many vehicles
 LYAPUNOV_CHECK_LIMIT = 2000
+#: relative length below which a scheduled interval counts as zero for Zeno detection
+ZENO_INTERVAL = 1e-9
 
 
 class _Progress:
@@ -225,8 +227,11 @@ def _run_reference(scenario, state, model, progress, max_zero_intervals=1000):
         group = np.unique(np.asarray(model.participants(state, trig, t), dtype=np.int64))
         process(group, t)
         sched = model.schedule(state, group, t)
-        zero = sched.vehicles[sched.times <= t]
-        zero_run[sched.vehicles] = np.where(sched.times <= t, zero_run[sched.vehicles] + 1, 0)
+        # an interval this short counts as zero: a Zeno accumulation of ever smaller
+        # positive intervals is caught like an exact re-trigger at xi = 0
+        is_zero = sched.times <= t + ZENO_INTERVAL * max(1.0, abs(t))
+        zero = sched.vehicles[is_zero]
+        zero_run[sched.vehicles] = np.where(is_zero, zero_run[sched.vehicles] + 1, 0)
         if zero.size and zero_run.max() >= max_zero_intervals:
             worst = int(np.argmax(zero_run))
             stats["deadlock"] = {"time": float(t), "vehicle": worst,
@@ -234,8 +239,8 @@ def _run_reference(scenario, state, model, progress, max_zero_intervals=1000):
             break
         push(sched)
         progress.update(t, n_events)
-    emit_samples(horizon)
     horizon_end = stats["deadlock"]["time"] if stats["deadlock"] else horizon
+    emit_samples(horizon_end)  # after a deadlock the samples stop where the run stopped
     cat = lambda k, shape: np.concatenate(cols[k]) if cols[k] else np.zeros(shape)  # noqa: E731
     events = EventTable(time=cat("time", 0), vehicle=cat("vehicle", 0).astype(np.int64),
                         position=cat("position", (0, dim)), velocity=cat("velocity", (0, dim)),
@@ -311,8 +316,11 @@ def simulate(scenario, *, engine: str | None = None, progress: bool | None = Non
         qs = None
     if scenario.topology.directed:
         qs = None  # the sound V of each law is proven for undirected graphs only
-    state = EngineState(scenario, matrices, qs)
     model = scenario.communication
+    if qs is not None and hasattr(model, "lyapunov_matrices"):
+        # a rule proven with another V (dfj: 1/2 e^T M e) says which one it certifies
+        qs = model.lyapunov_matrices(matrices, qs)
+    state = EngineState(scenario, matrices, qs)
     model.validate(state.n)
     if model.continuous:
         t, pos, vel, ref, events, extra = _run_continuous(scenario, state, matrices, prog)
