@@ -17,6 +17,8 @@ import sys
 import time
 from pathlib import Path
 
+from ._io import json_default
+
 __all__ = ["main", "repo_root", "study_names", "run_study"]
 
 _DELEGATED = {
@@ -38,19 +40,9 @@ def _default_out(args, sub: str) -> Path:
 
 def _emit(args, payload: dict, text: str) -> None:
     if args.json:
-        print(json.dumps(payload, indent=2, default=_json_default))
+        print(json.dumps(payload, indent=2, default=json_default))
     else:
         print(text)
-
-
-def _json_default(obj):
-    import numpy as np
-
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return str(obj)
 
 
 # ------------------------------------------------------------------ studies
@@ -137,7 +129,7 @@ def _cmd_demo(args) -> int:
     module = importlib.import_module("studies._demo")
     summary = module.main(out_dir=out, quick=args.quick, as_json=args.json)
     if args.json:
-        print(json.dumps(summary, indent=2, default=_json_default))
+        print(json.dumps(summary, indent=2, default=json_default))
     return 0
 
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import json_default
 from ..errors import InvalidParameterError
 
 __all__ = ["EventTable", "Result"]
@@ -257,7 +258,7 @@ class Result:
         meta = {"format": "optform-result", "version": self.version,
                 "seed": self.scenario.get("seed"), "scenario": self.scenario,
                 "stats": self.stats}
-        path.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=_json_default))
+        path.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=json_default))
         return path
 
     @classmethod
@@ -292,15 +293,3 @@ class Result:
             exact = PiecewiseLinear(ev, initial)
         return cls(events=ev, lyapunov=lyap, stats=meta["stats"], scenario=meta["scenario"],
                    version=meta["version"], _exact=exact, **arrays)
-
-
-def _json_default(obj):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.floating):
-        return float(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return str(obj)

@@ -31,12 +31,12 @@ Unknown keys raise :class:`~optform.errors.ScenarioError` naming the key.
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .._io import read_toml
 from .._validation import as_positions, check_choice, check_positive, describe, make_rng
 from ..comm import CommunicationModel, Continuous, model_from_dict
 from ..errors import (
@@ -326,10 +326,5 @@ def load_scenario(path) -> Scenario:
         For a missing file, invalid TOML, unknown keys (named) or invalid values.
     """
     p = Path(path)
-    if not p.is_file():
-        raise ScenarioError(f"path={str(path)!r} does not exist or is not a file")
-    try:
-        spec = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p.name} is not valid TOML: {exc}") from None
+    spec = read_toml(p)
     return Scenario.from_dict(spec, source=p.name)

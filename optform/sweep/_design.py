@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import read_toml, to_plain
 from .._validation import describe, make_rng
 from ..errors import InvalidParameterError, OptformError, ScenarioError
 
@@ -110,23 +111,6 @@ def set_path(spec: dict, path: str, value) -> dict:
     return spec
 
 
-def _plain(obj):
-    """JSON-canonical plain Python (numpy scalars/arrays -> Python)."""
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.floating):
-        return float(obj)
-    return obj
-
-
 def case_key(scenario: dict, seed) -> str:
     """Stable key of a case: SHA-256 (first 20 hex digits) of the canonical JSON of the
     scenario dict with ``seed`` set.
@@ -134,8 +118,8 @@ def case_key(scenario: dict, seed) -> str:
     >>> case_key({"gain": 1.0}, 3) == case_key({"gain": 1.0, "seed": 3}, 3)
     True
     """
-    spec = dict(_plain(scenario))
-    spec["seed"] = _plain(seed)
+    spec = dict(to_plain(scenario))
+    spec["seed"] = to_plain(seed)
     text = json.dumps(spec, sort_keys=True, separators=(",", ":"), allow_nan=True)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
@@ -172,7 +156,7 @@ class Parameter:
     def __post_init__(self):
         _split(self.path)
         if self.values is not None:
-            vals = tuple(_plain(list(self.values)))
+            vals = tuple(to_plain(list(self.values)))
             if not vals:
                 raise InvalidParameterError(
                     f"parameter {self.path!r} has an empty list of values: expected at least one")
@@ -346,7 +330,7 @@ class Design:
     def __post_init__(self):
         if not isinstance(self.base, dict):
             raise ScenarioError(f"base={describe(self.base)} is invalid: expected a scenario dict")
-        base = copy.deepcopy(_plain(self.base))
+        base = copy.deepcopy(to_plain(self.base))
         object.__setattr__(self, "base", base)
         params = self.parameters
         if isinstance(params, dict):
@@ -522,10 +506,5 @@ def load_design(path) -> Design:
         Missing file, invalid TOML, unknown keys or parameters (named).
     """
     p = Path(path)
-    if not p.is_file():
-        raise ScenarioError(f"path={str(path)!r} does not exist or is not a file")
-    try:
-        spec = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p.name} is not valid TOML: {exc}") from None
+    spec = read_toml(p)
     return Design.from_dict(spec, root=p.parent, source=p.name)

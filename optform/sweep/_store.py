@@ -17,6 +17,7 @@ import sqlite3
 import time
 from pathlib import Path
 
+from .._io import json_default
 from .._validation import describe
 from ..errors import InvalidParameterError
 
@@ -50,22 +51,8 @@ _COLUMNS = ("key", "sweep", "seed", "params", "status", "stats", "error", "trace
             "wall_time_s", "finished_at", "worker", "attempts", "result_path", "scenario")
 
 
-def _json_default(obj):
-    import numpy as np
-
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.floating):
-        return float(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return str(obj)
-
-
 def _dumps(obj) -> str:
-    return json.dumps(obj, default=_json_default, sort_keys=True)
+    return json.dumps(obj, default=json_default, sort_keys=True)
 
 
 class ResultStore:
