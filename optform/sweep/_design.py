@@ -409,7 +409,8 @@ class Design:
                     raise ScenarioError(
                         f"parameter {p.path!r} does not exist in the scenario: {msg}") from None
         except OptformError:
-            pass  # the names exist; this value may be invalid for this base
+            # the names exist; this value may be invalid for this base (a failed case later)
+            return
 
     # -------------------------------------------------------------- cases
     def points(self) -> list[dict]:
