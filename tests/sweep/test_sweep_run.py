@@ -139,7 +139,14 @@ def test_csv_and_table_exports(tmp_path):
         recs = st.records()
         table = st.table()
         path = st.to_csv(tmp_path / "out" / "a.csv")
-        frame = st.to_pandas()
+        try:
+            import pandas  # noqa: F401 - optional: not a dependency of optform
+        except ImportError:
+            frame = None
+            with pytest.raises(ImportError, match="to_pandas needs pandas"):
+                st.to_pandas()
+        else:
+            frame = st.to_pandas()
     assert len({len(v) for v in table.values()}) == 1  # rectangular
     assert table["key"] == [r["key"] for r in recs]
     with path.open() as fh:
@@ -152,8 +159,9 @@ def test_csv_and_table_exports(tmp_path):
             assert float(b["final_error"]) == r["final_error"]
         else:
             assert b["surfacings"] == "" and "period=-1.0" in b["error"]
-    assert frame.shape == (4, len(table))
-    assert np.isnan(frame.loc[frame.status == "failed", "final_error"].astype(float)).all()
+    if frame is not None:
+        assert frame.shape == (4, len(table))
+        assert np.isnan(frame.loc[frame.status == "failed", "final_error"].astype(float)).all()
 
 
 def test_failed_rows_keep_the_traceback(tmp_path):
