@@ -27,6 +27,33 @@ __all__ = ["run_timetable", "HAVE_NUMBA"]
 
 
 @njit(cache=True, nogil=True)
+def _emit_samples(sample_times, s_idx, upto, x_rec, t_rec, u, out_samples, out_sample_vel):
+    """Write the exact state at every sample time <= ``upto``; return the next index."""
+    n, d = x_rec.shape
+    while s_idx < sample_times.size and sample_times[s_idx] <= upto:
+        ts = sample_times[s_idx]
+        for i in range(n):
+            for k in range(d):
+                out_samples[s_idx, i, k] = x_rec[i, k] + u[i, k] * (ts - t_rec[i])
+                out_sample_vel[s_idx, i, k] = u[i, k]
+        s_idx += 1
+    return s_idx
+
+
+@njit(cache=True, nogil=True)
+def _vdot_terms(i, x_rec, t_rec, u, offsets, center, qdiag):
+    """Vehicle ``i``'s share ``(a, b)`` of ``V'(t) = A + B t`` for diagonal ``Q`` and a
+    stationary formation: ``e_i(t) = (x_rec_i - x_f,i - u_i t_rec_i) + u_i t``."""
+    a = 0.0
+    b = 0.0
+    for k in range(x_rec.shape[1]):
+        e0 = x_rec[i, k] - offsets[i, k] - center[k] - u[i, k] * t_rec[i]
+        a += qdiag[i, k] * e0 * u[i, k]
+        b += qdiag[i, k] * u[i, k] * u[i, k]
+    return a, b
+
+
+@njit(cache=True, nogil=True)
 def run_timetable(ev_time, ev_vehicle, group_start, grp_center, grp_vel, offsets,
                   indptr, indices, data, gain, x_rec, t_rec, u, extrapolate,
                   sample_times, out_samples, out_sample_vel,
@@ -41,7 +68,6 @@ def run_timetable(ev_time, ev_vehicle, group_start, grp_center, grp_vel, offsets
     n, d = x_rec.shape
     n_groups = group_start.size - 1
     s_idx = 0
-    n_samples = sample_times.size
     max_group = 0
     for g in range(n_groups):
         size = group_start[g + 1] - group_start[g]
@@ -54,24 +80,18 @@ def run_timetable(ev_time, ev_vehicle, group_start, grp_center, grp_vel, offsets
     center0 = grp_center[0]
     if use_q:
         for i in range(n):
-            for k in range(d):
-                e0 = x_rec[i, k] - offsets[i, k] - center0[k] - u[i, k] * t_rec[i]
-                acc_a += qdiag[i, k] * e0 * u[i, k]
-                acc_b += qdiag[i, k] * u[i, k] * u[i, k]
+            da, db = _vdot_terms(i, x_rec, t_rec, u, offsets, center0, qdiag)
+            acc_a += da
+            acc_b += db
     n_increase = 0
     first_increase = -1.0
     for g in range(n_groups):
         g0 = group_start[g]
         g1 = group_start[g + 1]
         t = ev_time[g0]
-        # samples strictly before this event time (and at it: position is continuous)
-        while s_idx < n_samples and sample_times[s_idx] <= t:
-            ts = sample_times[s_idx]
-            for i in range(n):
-                for k in range(d):
-                    out_samples[s_idx, i, k] = x_rec[i, k] + u[i, k] * (ts - t_rec[i])
-                    out_sample_vel[s_idx, i, k] = u[i, k]
-            s_idx += 1
+        # samples up to this event time (at it too: positions are continuous)
+        s_idx = _emit_samples(sample_times, s_idx, t, x_rec, t_rec, u, out_samples,
+                              out_sample_vel)
         if use_q:
             vminus = acc_a + acc_b * t
             scale = abs(acc_a) + abs(acc_b * t)
@@ -85,10 +105,9 @@ def run_timetable(ev_time, ev_vehicle, group_start, grp_center, grp_vel, offsets
             dt = t - t_rec[i]
             out_interval[e] = dt if g > 0 else np.nan
             if use_q:
-                for k in range(d):
-                    e0 = x_rec[i, k] - offsets[i, k] - center0[k] - u[i, k] * t_rec[i]
-                    acc_a -= qdiag[i, k] * e0 * u[i, k]
-                    acc_b -= qdiag[i, k] * u[i, k] * u[i, k]
+                da, db = _vdot_terms(i, x_rec, t_rec, u, offsets, center0, qdiag)
+                acc_a -= da
+                acc_b -= db
             for k in range(d):
                 x_rec[i, k] = x_rec[i, k] + u[i, k] * dt
             t_rec[i] = t
@@ -118,10 +137,9 @@ def run_timetable(ev_time, ev_vehicle, group_start, grp_center, grp_vel, offsets
                 out_pos[e, k] = x_rec[i, k]
                 out_vel[e, k] = u[i, k]
             if use_q:
-                for k in range(d):
-                    e0 = x_rec[i, k] - offsets[i, k] - center0[k] - u[i, k] * t_rec[i]
-                    acc_a += qdiag[i, k] * e0 * u[i, k]
-                    acc_b += qdiag[i, k] * u[i, k] * u[i, k]
+                da, db = _vdot_terms(i, x_rec, t_rec, u, offsets, center0, qdiag)
+                acc_a += da
+                acc_b += db
         if use_q:
             vplus = acc_a + acc_b * t
             scale = abs(acc_a) + abs(acc_b * t)
@@ -129,11 +147,5 @@ def run_timetable(ev_time, ev_vehicle, group_start, grp_center, grp_vel, offsets
                 n_increase += 1
                 if first_increase < 0:
                     first_increase = t
-    while s_idx < n_samples:
-        ts = sample_times[s_idx]
-        for i in range(n):
-            for k in range(d):
-                out_samples[s_idx, i, k] = x_rec[i, k] + u[i, k] * (ts - t_rec[i])
-                out_sample_vel[s_idx, i, k] = u[i, k]
-        s_idx += 1
+    _emit_samples(sample_times, s_idx, np.inf, x_rec, t_rec, u, out_samples, out_sample_vel)
     return n_increase, first_increase
