@@ -2,8 +2,8 @@
 
 Every subcommand takes ``--json`` (machine-readable output on stdout) and
 ``--out DIR`` (where files go). Commands owned by a subpackage live in its
-``_cli`` module (``configure(parser)``, ``run(args) -> int``) and are imported
-only when used, so ``optform --help`` stays fast.
+``_cli`` module (``configure(parser)``, ``run(args) -> int``); building the parser
+imports them (about 2 s, mostly cvxpy and CasADi).
 """
 
 from __future__ import annotations
