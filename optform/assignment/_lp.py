@@ -34,6 +34,39 @@ from ..errors import InfeasibleError, SolverError, UnknownNameError
 
 __all__ = ["AssignmentLP", "lp_assignment", "LP_SOLVERS"]
 
+_HIGHS_BANNER_SHOWN = False
+
+
+def _quiet_highs_banner() -> None:
+    """highspy prints a licence banner on stdout (C level) when the first ``Highs()``
+    of a process is built, which would corrupt ``--json`` output. Build that first
+    instance with file descriptor 1 sent to /dev/null; later ones print nothing."""
+    global _HIGHS_BANNER_SHOWN
+    if _HIGHS_BANNER_SHOWN:
+        return
+    _HIGHS_BANNER_SHOWN = True
+    import ctypes
+    import os
+    import sys
+
+    import highspy
+
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError):  # no usable stdout: nothing to protect
+        highspy.Highs()
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        highspy.Highs()
+        ctypes.CDLL(None).fflush(None)  # the banner may sit in C's stdio buffer
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
 LP_SOLVERS = ("HIGHS", "CLARABEL")
 _SUPPORT_TOL = 1e-6
 
@@ -90,6 +123,8 @@ class AssignmentLP:
             )
         self.resolve = "highspy" if resolve == "auto" and solver == "HIGHS" else (
             "cvxpy" if resolve == "auto" else resolve)
+        if solver == "HIGHS":
+            _quiet_highs_banner()
         self._highs = None
         t0 = time.perf_counter()
         self.n, self.m, self.solver = int(n), int(m), solver
