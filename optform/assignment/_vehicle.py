@@ -79,6 +79,17 @@ class AssignmentResult:
         return int(self.stats.get("slots", self.slot_of.size))
 
 
+def _points(positions, slots) -> tuple[np.ndarray, np.ndarray]:
+    """Validated ``(N, d)`` positions and ``(M, d)`` slots with the same ``d``."""
+    p = as_positions("positions", positions)
+    g = as_positions("slots", slots)
+    if p.shape[1] != g.shape[1]:
+        raise ShapeMismatchError(
+            f"positions have {p.shape[1]} coordinates and slots {g.shape[1]}: expected the same"
+        )
+    return p, g
+
+
 def cost_matrix(positions, slots, cost: str = "euclidean") -> np.ndarray:
     """Trip costs ``c_ij`` (N x M) between vehicles and slots (eq 51, or squared).
 
@@ -90,12 +101,7 @@ def cost_matrix(positions, slots, cost: str = "euclidean") -> np.ndarray:
     """
 
     check_choice("cost", cost, COSTS)
-    p = as_positions("positions", positions)
-    g = as_positions("slots", slots)
-    if p.shape[1] != g.shape[1]:
-        raise ShapeMismatchError(
-            f"positions have {p.shape[1]} coordinates and slots {g.shape[1]}: expected the same"
-        )
+    p, g = _points(positions, slots)
     return _costs(p, g, cost)
 
 
@@ -203,12 +209,7 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
     check_choice("cost", cost, COSTS)
     check_choice("objective", objective, OBJECTIVES)
     check_choice("method", method, VEHICLE_METHODS)
-    p = as_positions("positions", positions)
-    g = as_positions("slots", slots)
-    if p.shape[1] != g.shape[1]:
-        raise ShapeMismatchError(
-            f"positions have {p.shape[1]} coordinates and slots {g.shape[1]}: expected the same"
-        )
+    p, g = _points(positions, slots)
     n, m = p.shape[0], g.shape[0]
     if m < n:
         raise ShapeMismatchError(f"slots has {m} rows: expected at least one per vehicle ({n})")
