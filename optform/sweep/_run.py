@@ -348,10 +348,13 @@ def run(design, db, *, executor="serial", workers: int | None = None,
     ----------
     design : Design, dict or path
         The sweep (see :mod:`optform.sweep._design` for the TOML layout).
-    db : str or Path
+    db : str, Path or ResultStore
         SQLite file (created if absent). Rerunning with the same file skips the cases
         already stored, so a killed sweep resumes where it stopped. Several designs
         may share a file; each sees all of its own rows (cases they share run once).
+        An open :class:`ResultStore` is used as it is and left open: a study that runs
+        many designs into one file opens (and integrity-checks) it once, not per design
+        (the check reads the whole file: about 1 s for 0.5 GB).
     executor : {"serial", "processes", "dask"} or executor object
         :class:`Serial`, :class:`Processes` or :class:`Dask`.
     workers : int, optional
@@ -413,9 +416,15 @@ def run(design, db, *, executor="serial", workers: int | None = None,
     4
     """
     design = _as_design(design)
-    if not isinstance(db, str | os.PathLike) or not str(db):
+    if isinstance(db, ResultStore):
+        if db.closed:
+            raise InvalidParameterError(
+                f"db=ResultStore({str(db.path)!r}) is closed: expected an open store or "
+                "the path of an SQLite file")
+    elif not isinstance(db, str | os.PathLike) or not str(db):
         raise InvalidParameterError(
-            f"db={describe(db)} is invalid: expected the path of an SQLite file")
+            f"db={describe(db)} is invalid: expected the path of an SQLite file or an open "
+            "ResultStore")
     if isinstance(executor, str):
         executor = executor_from_name(executor, workers=workers, scheduler=scheduler,
                                       timeout=timeout, isolate=isolate)
@@ -443,6 +452,10 @@ def run(design, db, *, executor="serial", workers: int | None = None,
     owner = _owner(token)
     _ACTIVE_RUNS.add(token)
     try:
+        if isinstance(db, ResultStore):
+            return _run(design, db, executor, total=total, batch=batch, ct=ct,
+                        retry_failed=retry_failed, progress=progress, results_dir=results_dir,
+                        owner=owner, t0=t0, db=db.path)
         with ResultStore(db) as store:
             return _run(design, store, executor, total=total, batch=batch, ct=ct,
                         retry_failed=retry_failed, progress=progress, results_dir=results_dir,

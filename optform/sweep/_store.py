@@ -366,6 +366,11 @@ class ResultStore:
         with self._guard("cannot be read"):
             return self._conn.execute(sql, args).fetchall()
 
+    @property
+    def closed(self) -> bool:
+        """True once :meth:`close` has run (or the file could not be opened)."""
+        return self._conn is None
+
     def close(self):
         """Close the connection."""
         if self._conn is not None:

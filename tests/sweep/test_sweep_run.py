@@ -76,6 +76,26 @@ def test_rerun_skips_finished_and_retry_failed_replaces(tmp_path):
         assert st.counts() == {"ok": 2, "failed": 2}
 
 
+def test_an_open_store_serves_many_designs_and_equals_the_path_form(tmp_path):
+    # two designs sharing cases, run into one open store: the rows equal those of the
+    # path form in a second file, the shared cases run once, and the store stays open
+    a = _design(name="a")
+    b = _design(name="b", parameters={"communication.period": PERIODS[1:] + [0.9]})
+    with ResultStore(tmp_path / "open.sqlite") as st:
+        sa = run(a, st, progress=False)
+        sb = run(b, st, progress=False)
+        assert not st.closed
+        assert (sa.ran, sb.ran, sb.skipped) == (6, 2, 4)
+        rows_open = {r["key"]: r["stats"]["surfacings"] for r in st.rows()}
+    run(a, tmp_path / "path.sqlite", progress=False)
+    run(b, tmp_path / "path.sqlite", progress=False)
+    with ResultStore(tmp_path / "path.sqlite") as st:
+        assert {r["key"]: r["stats"]["surfacings"] for r in st.rows()} == rows_open
+    assert st.closed
+    with pytest.raises(InvalidParameterError, match="is closed"):
+        run(a, st, progress=False)
+
+
 def test_processes_and_serial_agree(tmp_path):
     d = _design(seeds=3)
     run(d, tmp_path / "s.sqlite", executor="serial", progress=False)
