@@ -176,6 +176,17 @@ def configure_study(p: argparse.ArgumentParser) -> None:
                    help="study name, or a unique prefix of one (fig01), or 'all'")
     p.add_argument("--list", action="store_true", help="list the studies and exit")
     p.add_argument("--quick", action="store_true", help="short horizons (smoke test)")
+    sweep = p.add_argument_group(
+        "sweep-backed studies (comm_savings, sweep_topology_atlas, sweep_trigger_tradeoff)")
+    sweep.add_argument("--resume", action="store_true",
+                       help="continue the study's database in OUT (stored cases are "
+                       "skipped); without it the study starts afresh")
+    sweep.add_argument("--seeds", type=positive_int, default=None,
+                       help="seeds per cell (default: the study's, 50 for the atlases)")
+    sweep.add_argument("--executor", choices=EXECUTORS, default=None,
+                       help="where the cases run (default serial)")
+    sweep.add_argument("--workers", type=positive_int, default=None,
+                       help="processes / LocalCluster workers (default: CPU count)")
 
 
 def configure_bench(p: argparse.ArgumentParser) -> None:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import inspect
 import io
 import json
 import os
@@ -171,12 +172,38 @@ def _study_title(name: str) -> str:
     return ""
 
 
-def run_study(name: str, out_dir, quick: bool = False) -> dict:
-    """Run study ``name`` (full name or unique prefix): its ``main(out_dir, quick)``."""
+#: options of ``optform study`` that only the sweep-backed studies take (their ``main``
+#: has these keywords)
+SWEEP_STUDY_OPTIONS = ("resume", "seeds", "executor", "workers")
+
+
+def run_study(name: str, out_dir, quick: bool = False, **options) -> dict:
+    """Run study ``name`` (full name or unique prefix): its ``main(out_dir, quick)``.
+
+    ``options`` (``resume``, ``seeds``, ``executor``, ``workers``; None or False: not
+    given) go to a sweep-backed study's ``main``; one that a study does not take is
+    refused, naming the study and the option.
+    """
+    from .errors import InvalidParameterError
+
     full = resolve_study(name)
     pkg = _studies_package()
     module = importlib.import_module(f"{pkg.__name__}.{full}")
-    return module.main(out_dir=out_dir, quick=quick)
+    given = {k: v for k, v in options.items() if v not in (None, False)}
+    unknown = sorted(set(given) - set(SWEEP_STUDY_OPTIONS))
+    if unknown:
+        raise InvalidParameterError(f"run_study: unknown option(s) {unknown}: expected "
+                                    f"some of {list(SWEEP_STUDY_OPTIONS)}")
+    takes = set(inspect.signature(module.main).parameters)
+    refused = [k for k in given if k not in takes]
+    if refused:
+        flags = ", ".join("--" + k for k in refused)
+        raise InvalidParameterError(
+            f"study {full!r} is not a sweep and takes no {flags} (given: "
+            + ", ".join(f"--{k}={given[k]}" for k in refused)
+            + "): expected it only for a sweep-backed study (comm_savings, "
+            "sweep_topology_atlas, sweep_trigger_tradeoff)")
+    return module.main(out_dir=out_dir, quick=quick, **given)
 
 
 def _default_out(args, sub: str) -> Path:
@@ -185,7 +212,7 @@ def _default_out(args, sub: str) -> Path:
 
 def cmd_study(args) -> int:
     """``optform study``: list, run one (name or prefix), or run all."""
-    from .errors import UnknownNameError
+    from .errors import InvalidParameterError, UnknownNameError
 
     if args.list:
         names = study_names()
@@ -201,12 +228,17 @@ def cmd_study(args) -> int:
                                "(optform study --list shows them)")
     out = _default_out(args, "studies")
     names = study_names() if args.name == "all" else [resolve_study(args.name)]
+    study_options = {k: getattr(args, k, None) for k in SWEEP_STUDY_OPTIONS}
+    if args.name == "all" and any(v not in (None, False) for v in study_options.values()):
+        raise InvalidParameterError(
+            "study all: --resume, --seeds, --executor and --workers are for one "
+            "sweep-backed study: expected a study name (optform study comm_savings --resume)")
     results, failed = {}, []
     for k, name in enumerate(names, 1):
         t0 = time.perf_counter()
         print(f"[{k}/{len(names)}] study {name} ...", file=sys.stderr, flush=True)
         try:
-            results[name] = run_study(name, out, quick=args.quick)
+            results[name] = run_study(name, out, quick=args.quick, **study_options)
         except Exception as exc:  # noqa: BLE001 - 'all' reports every failing study
             if args.name != "all":
                 raise

@@ -36,11 +36,16 @@ def test_outputs_and_aggregates(quick):
                for v in numbers["verdicts"].values())
 
 
-def test_a_rerun_resumes_without_running_anything(quick):
+def test_a_rerun_resumes_without_running_anything(quick, capsys):
+    # through the command line, as a user resumes it: optform study comm_savings --resume
+    from optform.cli import main as cli
+
     out, numbers = quick
-    again = study.main(out, quick=True, resume=True)
+    assert cli(["study", "comm_savings", "--quick", "--resume", "--out", str(out),
+                "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)["comm_savings"]
     assert again["sweep"]["ran"] == 0 and again["sweep"]["cases"] == numbers["sweep"]["cases"]
-    assert again["by_rule"] == numbers["by_rule"]
+    assert again["by_rule"] == json.loads(json.dumps(numbers["by_rule"]))
 
 
 def test_tuned_common_periods_meet_the_rule_in_an_independent_run(quick):

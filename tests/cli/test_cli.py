@@ -67,6 +67,36 @@ def test_study_by_prefix_runs(tmp_path):
     assert (tmp_path / "fig02_surfacing_timeline.png").exists()
 
 
+def test_sweep_study_options_reach_the_study_and_are_refused_elsewhere(tmp_path, capsys,
+                                                                       monkeypatch):
+    import importlib
+
+    import optform.cli as cli
+
+    mod = importlib.import_module(f"{cli._studies_package().__name__}.sweep_trigger_tradeoff")
+    seen = {}
+    monkeypatch.setattr(mod, "main", lambda out_dir, quick=False, seeds=None, resume=False,
+                        executor=None, workers=None: seen.update(
+                            seeds=seeds, resume=resume, executor=executor, workers=workers)
+                        or {})
+    assert main(["study", "sweep_trigger", "--quick", "--resume", "--seeds", "3",
+                 "--executor", "processes", "--workers", "2", "--out", str(tmp_path)]) == 0
+    assert seen == {"seeds": 3, "resume": True, "executor": "processes", "workers": 2}
+    seen.clear()
+    assert main(["study", "sweep_trigger", "--quick", "--out", str(tmp_path)]) == 0
+    assert seen == {"seeds": None, "resume": False, "executor": None, "workers": None}
+    capsys.readouterr()
+    # a study that is not a sweep: refused before it runs, naming the study and the flag
+    assert main(["study", "fig01", "--resume", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "'fig01_common_period' is not a sweep" in err and "--resume" in err
+    assert not (tmp_path / "fig01_common_period.json").exists()
+    assert main(["study", "all", "--seeds", "2", "--out", str(tmp_path)]) == 2
+    assert "expected a study name" in capsys.readouterr().err
+    for bad in ("0", "2.5", "x"):
+        assert main(["study", "sweep_trigger", "--seeds", bad]) == 2
+
+
 def test_run_no_plot(tmp_path, capsys):
     fig07 = Path(__file__).parents[2] / "examples" / "fig07.toml"
     assert main(["run", str(fig07), "--no-plot", "--out", str(tmp_path)]) == 0
