@@ -42,38 +42,49 @@ come from :func:`optform.analysis.certify_trigger` (through
 ``tau_min`` / ``tau_max`` panel reruns the dead-band rules on ring and star
 graphs of 10 with six clamps (tau_max in {inf, a, 4a}, tau_min in {0, 0.01 a,
 0.1 a}, a = 0.99/(K M_ii)) against the same baselines, so that no conclusion
-rests on a default. Not run over every seed, because a run is heavy and the
-answer is plain after a few (``EXCLUDED``; one run, seed 1, 2-D sawtooth, 40 s):
-on the complete graph of 50, DFJ (47 s, 6.4 million surfacings), the hub rule
-(> 130 s; with a dead band 127 s, 0.49 million), DFJ with a dead band and the
-dynamic rule with and without (2.3-3 s, 0.34-0.43 million surfacings), against
-about 20,000 for a tuned common period; on the other graphs of 50, DFJ and the
-hub rule without dead band run on 3 seeds of the sawtooth only (JSON
-``spot_checks``).
+rests on a default. One rule is not run over every seed (``EXCLUDED``): the hub
+rule without a dead band on the complete graph of 50 (one run 143 s and 2.6
+million surfacings, against about 20,000 for a tuned common period); it gets a
+3-seed spot check on the sawtooth (JSON ``spot_checks``: 132x the best baseline).
 
-Measured (``main(seeds=10)``: 684 designs, 34,224 cases, 21 min on one loaded core
-of two; the default 50 seeds is about 5x that, run it with ``optform study
-comm_savings`` and ``resume=True`` across sessions). Ratio = rule / best baseline
-at equal error, median (10-90 %) over graphs, sizes and formations:
+Measured (``main()``, 50 seeds: 1544 designs, 173,753 cases, 3.0 h of case CPU
+time on two loaded cores, run across sessions with ``resume=True``, i.e.
+``optform study comm_savings --executor processes --resume``; resuming a finished
+run takes about 1 min). Ratio = rule / best baseline at equal error, median
+(10-90 %) over graphs, sizes, formations and seeds:
 
 * Only the dead-band z-drift rule (``zdrift eps``, a listening rule: neighbours
   surface too, and are counted) needs fewer surfacings than the best tuned schedule:
-  0.82 (0.53-1.74) overall, 0.72 on 2-D stationary formations, 0.83 on the
-  sawtooth, 0.96 on 1-D; it wins in 70 % of the cases and by 2x in 7.5 %. The
-  saving grows with N (0.89 at N = 4, 0.70 at N = 50).
-* Every hub-model and DFJ-family rule loses: dynamic DFJ 1.6 (1.2-5.3), DFJ with
-  dead band 2.5 (1.9-7.8), hub with dead band 2.8 (1.6-14.7); without a dead band
-  DFJ 8.9 and the hub rule 6.0, and they stop at an accumulation of events (Zeno)
-  in 20 % (DFJ) and 32 % (hub) of the runs, z-drift in 33 %. Rules that need no
-  listening pay for it: each vehicle must bound what its neighbours may do while
-  it is down.
-* No conclusion rests on the clamp default: a tau_max of a = 0.99/(K M_ii) makes
-  every rule worse (z-drift with dead band 1.1 -> 4.0, DFJ 2.9 -> 6.8), tau_max =
-  4a lies between, and tau_min up to 0.1a changes little (hub with dead band 3.7 -> 3.5).
+  0.82 (0.53-1.76) overall; 0.71 on 2-D stationary formations, 0.82 on the sawtooth,
+  0.98 on 1-D; it saves in 69 % of the cases and by 2x in 7.7 %. The saving grows
+  with N (0.89 at N = 4, 0.82 at 10, 0.72 at 50) and is largest on the complete graph
+  (0.57, 2x in 39 % of the cases). It does not pay on stars: 1.8 (1.3-2.9), never
+  below 1, where individual periods ``tau_i = s/(K M_ii)`` let the leaves surface
+  rarely.
+* Every DFJ-family and hub-model rule loses: dynamic DFJ 1.84 (1.24-8.4) and 1.79
+  with a dead band, DFJ with a dead band 2.8 (1.9-10), the hub rule with a dead band
+  3.2 (1.7-20); without a dead band DFJ 8.9 and the hub rule 6.6. They lose more as N
+  grows (hub with dead band 2.1 at N = 4, 14 at N = 50; DFJ with dead band 2.5 and
+  6.9). Without a dead band the runs stop at an accumulation of events (Zeno) in 18 %
+  (DFJ), 32 % (hub) and 33 % (z-drift) of the cases, all of them on the 1-D
+  formations (the engine detects it; these runs have no error to compare). Rules
+  that need no listening pay for it: each vehicle must bound what its neighbours may
+  do while it is down.
+* The z-drift rule without a dead band, when it does not stop, reaches a smaller
+  error than any scanned period (496 of its 1610 comparable runs are censored:
+  the ratio is then an upper bound); its median 1.56 is a mixture of those wins
+  and of losses near 1.7.
+* No conclusion rests on the clamp default (ring and star of 10): a tau_max of
+  a = 0.99/(K M_ii) makes every rule worse (z-drift with dead band 1.10 -> 4.1, DFJ
+  with dead band 2.65 -> 6.7, hub with dead band 2.83 -> 3.9), tau_max = 4a lies
+  between (1.75, 2.72, 3.02), and a tau_min of 0.01a-0.1a changes little (at most
+  3.9 -> 3.6, the hub rule at 0.1a).
 * Verdicts: every rule with its default clamp is CERTIFIED (its claim, V or W
-  non-increasing) on every graph of 10 and on Fig 3's graph; with tau_min > 0 the
-  verdict is UNKNOWN (the proofs need tau_min = 0: a vehicle held down past its
-  condition voids them while it is held).
+  non-increasing) on every graph of 10 and on Fig 3's graph, and so are the tau_max
+  variants (54 CERTIFIED); with tau_min > 0 the verdict is UNKNOWN (9): the proofs
+  need tau_min = 0, because a vehicle held down past its condition voids them, and
+  the dead band's minimum interval depends on V(0), so no tau_min > 0 is below it
+  for every initial state.
 
 So triggering pays here only with listening and a dead band, by 18 % at the
 median; the 2.6x of ``optform demo`` ([P] Fig 16) is a property of that
@@ -117,18 +128,10 @@ GRAPHS = ("ring", "path", "star", "complete", "random_geometric")
 SIZES = (4, 10, 50)
 KINDS = ("1d", "2d", "sawtooth")
 RULE_NAMES = ("dfj", "dynamic_dfj", "hub", "zdrift")
-#: (graph, N) -> rules not run over every seed, and why (one run, seed 1, 2-D sawtooth, 40 s;
-#: the rules without a dead band on the other graphs of 50 get a 3-seed spot check)
-_HEAVY = "1-3.4 s a run (up to 148,000 surfacings), 3 seeds only"
-EXCLUDED = {
-    ("complete", 50): {
-        "dfj": "one run 47 s, 6.4 million surfacings", "hub": "one run > 130 s",
-        "hub eps": "one run 127 s, 0.49 million surfacings",
-        "dfj eps": "one run 2.9 s, 343,000 surfacings",
-        "dynamic_dfj": "one run 3 s, 428,000 surfacings",
-        "dynamic_dfj eps": "one run 2.3 s, 346,000 surfacings"},
-    **{(g, 50): {"dfj": _HEAVY, "hub": _HEAVY} for g in ("ring", "path", "star",
-                                                         "random_geometric")}}
+#: (graph, N) -> rules not run over every seed, and why (one run, seed 1, 2-D sawtooth, 30 s):
+#: "3 seeds" in the reason means a spot check on SPOT_SEEDS of the sawtooth, else not run
+EXCLUDED = {("complete", 50): {
+    "hub": "one run 143 s, 2.6 million surfacings (seed 1, 2-D sawtooth); 3 seeds only"}}
 #: seeds of the spot check of the rules EXCLUDED with a spot check (2-D sawtooth only)
 SPOT_SEEDS = (0, 1, 2)
 #: clamp variants of the tau_min / tau_max panel, in units of a = 0.99/(K M_ii)
@@ -235,8 +238,9 @@ def _designs(p: dict, seeds: list[int]):
                     continue
                 use = [x for x in SPOT_SEEDS if x in seeds]
                 meta["type"] = "spot"
+            tag = "_spot" if meta["type"] == "spot" else ""
             out.append((meta, Design(base={**base, "communication": rule_table(rule, eps)},
-                                     seeds=use, name=_safe(f"{NAME}_{cell}_{rule}"))))
+                                     seeds=use, name=_safe(f"{NAME}_{cell}_{rule}{tag}"))))
         for group in groups:
             sc = optform.Scenario.from_dict({**base, "seed": group[0]})
             ctx = schedule_context(sc)
@@ -422,17 +426,17 @@ def main(out_dir="optform-out/studies", quick: bool = False, seeds: int | None =
     executor = executor or "serial"
     designs = _designs(p, seed_list)
     summaries = {"designs": len(designs), "cases": 0, "ran": 0, "failed": 0}
-    for k, (_meta, design) in enumerate(designs, 1):
-        s = run(design, db, executor=executor, workers=workers, progress=False)
-        summaries["cases"] += s.total
-        summaries["ran"] += s.ran
-        summaries["failed"] += s.failed
-        if not quick and (k % 25 == 0 or k == len(designs)):
-            print(f"[{NAME}] {k}/{len(designs)} designs, {summaries['ran']} cases run, "
-                  f"{time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
     records = {}
-    with ResultStore(db) as st:  # design by design: a few thousand rows decoded at a time
-        for _, design in designs:
+    with ResultStore(db) as st:  # opened (and integrity-checked) once for every design
+        for k, (_meta, design) in enumerate(designs, 1):
+            s = run(design, st, executor=executor, workers=workers, progress=False)
+            summaries["cases"] += s.total
+            summaries["ran"] += s.ran
+            summaries["failed"] += s.failed
+            if not quick and (k % 25 == 0 or k == len(designs)):
+                print(f"[{NAME}] {k}/{len(designs)} designs, {summaries['ran']} cases run, "
+                      f"{time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+        for _, design in designs:  # design by design: a few thousand rows decoded at a time
             for r in st.records(sweep=design.name):
                 records[r["key"]] = {k: r.get(k) for k in _FIELDS}
     rows = _rows(designs, records)
