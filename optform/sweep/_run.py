@@ -3,6 +3,7 @@ each row as it finishes."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import socket
@@ -452,14 +453,12 @@ def run(design, db, *, executor="serial", workers: int | None = None,
     owner = _owner(token)
     _ACTIVE_RUNS.add(token)
     try:
-        if isinstance(db, ResultStore):
-            return _run(design, db, executor, total=total, batch=batch, ct=ct,
-                        retry_failed=retry_failed, progress=progress, results_dir=results_dir,
-                        owner=owner, t0=t0, db=db.path)
-        with ResultStore(db) as store:
+        # an open store is the caller's to close
+        with contextlib.nullcontext(db) if isinstance(db, ResultStore) else ResultStore(db) \
+                as store:
             return _run(design, store, executor, total=total, batch=batch, ct=ct,
                         retry_failed=retry_failed, progress=progress, results_dir=results_dir,
-                        owner=owner, t0=t0, db=Path(db))
+                        owner=owner, t0=t0, db=store.path)
     finally:
         _ACTIVE_RUNS.discard(token)
 
