@@ -265,12 +265,17 @@ def sp_csr(m):
     return sp.csr_array(m)
 
 
-def _nonzero_min(w, scenario) -> float:
-    """Smallest real part of a spectrum, the zero mode removed when nothing is pinned."""
-    w = np.sort(np.real(np.asarray(w)))
+def _without_zero_mode(w, scenario) -> np.ndarray:
+    """A spectrum with its zero (consensus) mode removed when nothing is pinned."""
+    w = np.asarray(w)
     if not np.any(scenario.pinning > 0) and w.size > 1:
         w = np.delete(w, int(np.argmin(np.abs(w))))
-    return float(w[0])
+    return w
+
+
+def _nonzero_min(w, scenario) -> float:
+    """Smallest real part of a spectrum, the zero mode removed when nothing is pinned."""
+    return float(np.min(np.real(_without_zero_mode(w, scenario))))
 
 
 def _unstable(where, lmin) -> str:
@@ -284,8 +289,11 @@ def _margins(scenario, matrices, forms=None):
     matrices the engine built, one dense eigen-solve per axis (the law is not called
     again), or a note why not. The formulas are those of
     :func:`optform.analysis.margins`: the zero mode is excluded when nothing is pinned,
-    ``tau* = min 2 Re(l) / (K |l|^2)`` over the other modes."""
+    ``tau* = min 2 Re(l) / (K |l|^2)`` over the other modes
+    (:func:`optform.analysis.sampling_period_limit`)."""
     from types import SimpleNamespace
+
+    from ..analysis._margins import sampling_period_limit
 
     if scenario.n > MARGIN_CHECK_LIMIT:
         return (f"skipped: N = {scenario.n} > MARGIN_CHECK_LIMIT = {MARGIN_CHECK_LIMIT} (a "
@@ -301,12 +309,7 @@ def _margins(scenario, matrices, forms=None):
         if not np.all(np.isfinite(w)):
             return "skipped: the spectrum is not finite"
         lmin = min(lmin, _nonzero_min(w, scenario))
-        keep = w
-        if not np.any(scenario.pinning > 0) and keep.size > 1:
-            keep = np.delete(w, int(np.argmin(np.abs(w))))
-        keep = keep[np.abs(keep) > 0]
-        if keep.size:
-            star = min(star, float(np.min(2.0 * keep.real / (gain * np.abs(keep) ** 2))))
+        star = min(star, sampling_period_limit(_without_zero_mode(w, scenario), gain))
     return SimpleNamespace(lambda_min=lmin, convergence_rate=gain * lmin,
                            max_sampling_period=star)
 
