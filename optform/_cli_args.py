@@ -171,13 +171,18 @@ def configure_run(p: argparse.ArgumentParser) -> None:
                         "(optform.sim._guards; refused by default, before allocating)")
 
 
+#: the studies whose ``main`` takes ``SWEEP_STUDY_OPTIONS`` (run into a resumable database)
+SWEEP_STUDIES = ("comm_savings", "sweep_topology_atlas", "sweep_trigger_tradeoff")
+#: options of ``optform study`` that only those studies take
+SWEEP_STUDY_OPTIONS = ("resume", "seeds", "executor", "workers")
+
+
 def configure_study(p: argparse.ArgumentParser) -> None:
     p.add_argument("name", nargs="?", default=None,
                    help="study name, or a unique prefix of one (fig01), or 'all'")
     p.add_argument("--list", action="store_true", help="list the studies and exit")
     p.add_argument("--quick", action="store_true", help="short horizons (smoke test)")
-    sweep = p.add_argument_group(
-        "sweep-backed studies (comm_savings, sweep_topology_atlas, sweep_trigger_tradeoff)")
+    sweep = p.add_argument_group(f"sweep-backed studies ({', '.join(SWEEP_STUDIES)})")
     sweep.add_argument("--resume", action="store_true",
                        help="continue the study's database in OUT (stored cases are "
                        "skipped); without it the study starts afresh")

@@ -37,6 +37,8 @@ from . import __version__
 from ._cli_args import (
     COMMANDS,
     EXIT_CODES,
+    SWEEP_STUDIES,
+    SWEEP_STUDY_OPTIONS,
     HelpFormatter,
     bench_names,
     benchmarks_dir,
@@ -172,9 +174,9 @@ def _study_title(name: str) -> str:
     return ""
 
 
-#: options of ``optform study`` that only the sweep-backed studies take (their ``main``
-#: has these keywords)
-SWEEP_STUDY_OPTIONS = ("resume", "seeds", "executor", "workers")
+def _given(options: dict) -> dict:
+    """The study options actually given (None or False: not given)."""
+    return {k: v for k, v in options.items() if v not in (None, False)}
 
 
 def run_study(name: str, out_dir, quick: bool = False, **options) -> dict:
@@ -189,7 +191,7 @@ def run_study(name: str, out_dir, quick: bool = False, **options) -> dict:
     full = resolve_study(name)
     pkg = _studies_package()
     module = importlib.import_module(f"{pkg.__name__}.{full}")
-    given = {k: v for k, v in options.items() if v not in (None, False)}
+    given = _given(options)
     unknown = sorted(set(given) - set(SWEEP_STUDY_OPTIONS))
     if unknown:
         raise InvalidParameterError(f"run_study: unknown option(s) {unknown}: expected "
@@ -201,8 +203,7 @@ def run_study(name: str, out_dir, quick: bool = False, **options) -> dict:
         raise InvalidParameterError(
             f"study {full!r} is not a sweep and takes no {flags} (given: "
             + ", ".join(f"--{k}={given[k]}" for k in refused)
-            + "): expected it only for a sweep-backed study (comm_savings, "
-            "sweep_topology_atlas, sweep_trigger_tradeoff)")
+            + f"): expected it only for a sweep-backed study ({', '.join(SWEEP_STUDIES)})")
     return module.main(out_dir=out_dir, quick=quick, **given)
 
 
@@ -229,7 +230,7 @@ def cmd_study(args) -> int:
     out = _default_out(args, "studies")
     names = study_names() if args.name == "all" else [resolve_study(args.name)]
     study_options = {k: getattr(args, k, None) for k in SWEEP_STUDY_OPTIONS}
-    if args.name == "all" and any(v not in (None, False) for v in study_options.values()):
+    if args.name == "all" and _given(study_options):
         raise InvalidParameterError(
             "study all: --resume, --seeds, --executor and --workers are for one "
             "sweep-backed study: expected a study name (optform study comm_savings --resume)")

@@ -97,6 +97,19 @@ def test_sweep_study_options_reach_the_study_and_are_refused_elsewhere(tmp_path,
         assert main(["study", "sweep_trigger", "--seeds", bad]) == 2
 
 
+def test_sweep_studies_are_the_studies_that_take_the_sweep_options():
+    import importlib
+    import inspect
+
+    import optform.cli as cli
+    from optform._cli_args import SWEEP_STUDIES, SWEEP_STUDY_OPTIONS
+
+    pkg = cli._studies_package().__name__
+    takes = [n for n in study_names() if set(SWEEP_STUDY_OPTIONS) <= set(
+        inspect.signature(importlib.import_module(f"{pkg}.{n}").main).parameters)]
+    assert takes == sorted(SWEEP_STUDIES)
+
+
 def test_run_no_plot(tmp_path, capsys):
     fig07 = Path(__file__).parents[2] / "examples" / "fig07.toml"
     assert main(["run", str(fig07), "--no-plot", "--out", str(tmp_path)]) == 0
