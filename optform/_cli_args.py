@@ -292,6 +292,9 @@ def configure_certify(parser: argparse.ArgumentParser) -> None:
                         help="where the Monte Carlo runs")
     parser.add_argument("--workers", type=positive_int, default=None, help="worker processes")
     parser.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the Monte Carlo and search")
+    parser.add_argument("--allow-large", dest="allow_large", action="store_true",
+                        help="run even above the documented size and work limits (topology "
+                             "size, the Monte Carlo's work estimate)")
 
 
 SWEEP_EXIT_STATUS = """exit status:
@@ -346,8 +349,9 @@ def configure_sweep(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", type=Path, help="TOML sweep design ([sweep], [base], "
                         "[parameters]; see examples/sweep_gain.toml)")
     parser.add_argument("--db", type=Path, default=None,
-                        help="SQLite results file (default OUT/<design name>.sqlite); "
-                        "a rerun skips finished cases; designs may share one")
+                        help="SQLite results file inside OUT (a relative path is taken "
+                        "inside OUT; default OUT/<design name>.sqlite); a rerun skips "
+                        "finished cases; designs may share one")
     parser.add_argument("--executor", choices=EXECUTORS,
                         default="serial", help="where cases run (default serial)")
     parser.add_argument("--workers", type=_count, default=None,
@@ -374,7 +378,14 @@ def configure_sweep(parser: argparse.ArgumentParser) -> None:
                         help="run again the cases stored as failed (crashed and timed-out "
                         "ones included; without it they are skipped)")
     parser.add_argument("--csv", type=Path, default=None,
-                        help="also export this sweep's rows to this CSV file")
+                        help="also export this sweep's rows to this CSV file inside OUT "
+                        "(a relative path is taken inside OUT)")
+    parser.add_argument("--allow-outside", dest="allow_outside", action="store_true",
+                        help="let --db and --csv name files outside OUT (relative paths are "
+                        "then taken from the current folder)")
+    parser.add_argument("--allow-large", dest="allow_large", action="store_true",
+                        help="read a design or base scenario above the input size limit "
+                        "(optform._limits.INPUT_BYTES_LIMIT)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
 
 

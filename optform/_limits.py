@@ -17,3 +17,51 @@ DEFAULT_MAX_CASES = 1_000_000
 #: processes (every executor but the in-process serial one, see
 #: :class:`optform.sweep.Serial`).
 DEFAULT_CASE_TIMEOUT = 600.0
+
+# ---------------------------------------------------------------- inputs (issue 23)
+#: Bytes an input file may have (scenario, design and topology files: TOML, JSON, CSV,
+#: the data of an ``.npy``; the JSON of a saved result): larger files are refused with
+#: :class:`~optform.errors.SizeLimitError` before they are read (override
+#: ``allow_large=True`` / ``--allow-large``). 64 MiB is a dense CSV adjacency of about
+#: 5700 vehicles, an ``.npy`` one of 2900, and about 30 times the largest scenario of the
+#: paper's studies.
+INPUT_BYTES_LIMIT = 64 * 2**20
+
+#: Levels of nesting (arrays and tables, ``[`` and ``{``) a TOML or JSON input may have:
+#: deeper documents are refused with the line and column of the first bracket too deep,
+#: before the parser recurses. optform's own files nest at most 8 levels.
+NESTING_LIMIT = 64
+
+#: Digits an integer literal of a TOML or JSON input may have (int64 has 19): a longer
+#: integer is refused with its line and column before it is converted (Python refuses
+#: to convert more than 4300 digits, and no count or seed of optform needs more than 19).
+INTEGER_DIGITS_LIMIT = 19
+
+#: Vehicles a topology may have: a larger ``n`` (in a file, on the command line or in a
+#: call) is refused before any array of that size is allocated (override
+#: ``allow_large=True`` / ``--allow-large``). A ring of 10^6 vehicles is built in about
+#: 0.4 s and 0.3 GB.
+VEHICLE_LIMIT = 1_000_000
+
+#: Bytes a run, an analysis or a topology may allocate by its estimate before it starts
+#: (``optform.sim._guards.MEMORY_LIMIT`` and the topology generators; override
+#: ``allow_large=True`` / ``--allow-large``).
+MEMORY_LIMIT = 4 * 1024 ** 3
+
+#: Bytes per stored entry of a sparse adjacency while a topology is built (edge list,
+#: both directions, sort keys, the CSR arrays; measured with tracemalloc: 136 for a ring,
+#: 126 for a random geometric graph), and per vehicle (indptr, degrees).
+TOPOLOGY_BYTES_PER_ENTRY = 150
+TOPOLOGY_BYTES_PER_VEHICLE = 24
+
+#: How every size limit is lifted, quoted by every SizeLimitError.
+ALLOW_LARGE_HINT = "pass allow_large=True (command line: --allow-large) to run it anyway"
+
+
+def human_bytes(b: float) -> str:
+    """``2147483648 -> '2 GiB'``."""
+    for unit, size in (("TiB", 1024 ** 4), ("GiB", 1024 ** 3), ("MiB", 1024 ** 2),
+                       ("KiB", 1024)):
+        if b >= size:
+            return f"{b / size:.3g} {unit}"
+    return f"{int(b)} B"

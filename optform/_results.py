@@ -88,6 +88,7 @@ import contextlib
 import hashlib
 import importlib
 import json
+import math
 import os
 import secrets
 import zipfile
@@ -264,22 +265,24 @@ class _Reader:
 
     # -- header and arrays ------------------------------------------------------------
     def header(self, kind: str | None) -> dict:
+        from ._io import check_structure, read_bytes
+
         path = self.path
-        try:
-            raw = path.read_bytes()
-        except FileNotFoundError:
-            raise self.error("no such file (expected the .json written by save())") from None
-        except IsADirectoryError:
-            raise self.error("is a directory, not a saved result") from None
-        except OSError as exc:
-            raise self.error(f"cannot be read: {exc.strerror or exc}") from None
+        if not os.path.lexists(path):
+            raise self.error("no such file (expected the .json written by save())")
+        allow_large = self.options.get("allow_large", False)
+
+        raw = read_bytes(path, "result file", ResultFileError, allow_large=allow_large,
+                         label=f"{path}:")
         if not raw.strip():
             raise self.error("is empty: expected the JSON document written by save()")
         try:
             text = raw.decode("utf-8")
-        except UnicodeDecodeError:
-            raise self.error("is not a text file (binary content): expected the JSON "
-                             "document written by save()") from None
+        except UnicodeDecodeError as exc:
+            line = raw.count(b"\n", 0, exc.start) + 1
+            raise self.error(f"is not a text file (line {line}, byte {exc.start} is not UTF-8): "
+                             "expected the JSON document written by save()") from None
+        check_structure(text, str(path), "JSON", ResultFileError)
 
         def constant(name):
             raise ValueError(name)
@@ -339,22 +342,48 @@ class _Reader:
         return head
 
     def arrays(self, npz: Path, manifest: dict | None) -> dict:
+        """The arrays of the ``.npz`` beside the JSON, each checked against the manifest
+        (shape, dtype, checksum). Sizes come first: the manifest's total is compared with
+        ``MEMORY_LIMIT`` (``allow_large=True`` lifts it), and each entry's own ``.npy``
+        header (and the zip's record of its size) with the manifest, before any array is
+        read: a file that declares a huge array is refused without allocating it."""
         if manifest is None:
             return {}
+        from ._io import check_regular
+        from ._limits import MEMORY_LIMIT
+        from ._validation import check_limit
+
+        declared = {}
         for name, entry in manifest.items():
             where = f"arrays[{name!r}]"
-            self.field(entry, "shape", list, where)
-            self.field(entry, "dtype", str, where)
+            shape = self.field(entry, "shape", list, where)
+            dtype = self.field(entry, "dtype", str, where)
             self.field(entry, "sha256", str, where)
-        if not npz.exists():
+            if not all(isinstance(k, int) and not isinstance(k, bool) and k >= 0
+                       for k in shape):
+                raise self.error(f"{where}.shape is {describe(shape)}: expected sizes >= 0")
+            try:
+                dt = np.dtype(dtype)
+            except (TypeError, ValueError):
+                raise self.error(f"{where}.dtype is {describe(dtype)}: expected a numpy "
+                                 "dtype") from None
+            if dt.hasobject or dt.kind not in "biufc":
+                raise self.error(f"{where}.dtype is {describe(dtype)}: expected numbers or "
+                                 "booleans (objects are never loaded)")
+            declared[name] = (tuple(shape), dt, math.prod(shape) * dt.itemsize)
+        check_limit("memory", sum(v[2] for v in declared.values()), MEMORY_LIMIT, "bytes",
+                    f"{self.path}: its arrays", self.options.get("allow_large", False),
+                    limit_name="MEMORY_LIMIT", hint="pass allow_large=True to load it anyway")
+        if not os.path.lexists(npz):
             raise self.error(f"its arrays file {npz.name} is missing (save() writes it beside "
                              "the .json; copy both files together)")
+        check_regular(npz, "arrays file", ResultFileError, label=f"{npz}:")
         out = {}
         try:
-            with np.load(npz, allow_pickle=False) as z:
-                names = set(z.files)
-                missing = sorted(set(manifest) - names)
-                extra = sorted(names - set(manifest))
+            with open(npz, "rb") as fh, zipfile.ZipFile(fh) as zf:
+                members = {n.removesuffix(".npy"): n for n in zf.namelist()}
+                missing = sorted(set(manifest) - set(members))
+                extra = sorted(set(members) - set(manifest))
                 if missing:
                     raise self.error(f"lacks the arrays {missing} listed in {self.path.name}",
                                      npz)
@@ -362,24 +391,44 @@ class _Reader:
                     raise self.error(f"holds arrays {extra} that {self.path.name} does not "
                                      "list", npz)
                 for name in manifest:
-                    out[name] = z[name]
+                    out[name] = self._member(zf, members[name], name, declared[name], npz)
         except ResultFileError:
             raise
-        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
-            raise self.error(f"cannot be read ({type(exc).__name__}: {exc}): truncated, "
-                             "or not written by optform", npz) from None
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error,
+                SyntaxError) as exc:
+            raise self.error(f"cannot be read ({type(exc).__name__}): truncated, or not "
+                             "written by optform", npz) from None
         for name, a in out.items():
             entry = manifest[name]
-            if list(a.shape) != entry["shape"] or a.dtype.str != entry["dtype"]:
-                raise self.error(
-                    f"array {name!r} is {a.dtype.str} of shape {list(a.shape)} but "
-                    f"{self.path.name} says {entry['dtype']} of shape {entry['shape']}: the "
-                    "files do not belong together", npz)
             if _digest(a) != entry["sha256"]:
                 raise self.error(f"array {name!r} does not match its checksum in "
                                  f"{self.path.name}: the .npz was modified or belongs to "
                                  "another result", npz)
         return out
+
+    def _member(self, zf, member: str, name: str, declared, npz: Path) -> np.ndarray:
+        """One array of the ``.npz``: its ``.npy`` header (and the zip's record of its
+        size) must agree with the manifest before its data is read."""
+        fmt = np.lib.format
+        shape, dtype, nbytes = declared
+        info = zf.getinfo(member)
+        with zf.open(info) as f:
+            version = fmt.read_magic(f)
+            if version == (1, 0):
+                got_shape, _, got_dtype = fmt.read_array_header_1_0(f, max_header_size=10000)
+            else:
+                got_shape, _, got_dtype = fmt.read_array_header_2_0(f, max_header_size=10000)
+            header_end = f.tell()
+        if tuple(got_shape) != shape or got_dtype.str != dtype.str:
+            raise self.error(
+                f"array {name!r} is {got_dtype.str} of shape {list(got_shape)} but "
+                f"{self.path.name} says {dtype.str} of shape {list(shape)}: the files do not "
+                "belong together", npz)
+        if info.file_size != header_end + nbytes:
+            raise self.error(f"array {name!r}: the zip records {info.file_size} bytes but its "
+                             f"header declares {header_end + nbytes}: truncated or edited", npz)
+        with zf.open(info) as f:
+            return fmt.read_array(f, allow_pickle=False)
 
     def check_array(self, name: str, a: np.ndarray, spec: ArraySpec, dims: dict, bound: dict):
         want = np.dtype(spec.dtype)
@@ -573,6 +622,14 @@ class ResultRecord(ABC):
 
         The layout is the module docstring's; :meth:`load` reads it back. Folders are
         created as needed.
+
+        Raises
+        ------
+        InvalidParameterError
+            ``path`` is a folder or has no file name.
+        ResultFileError
+            The files cannot be written (a folder that cannot be created, no permission,
+            a read-only or virtual file system such as ``/proc``).
         """
         from . import __version__
 
@@ -593,24 +650,40 @@ class ResultRecord(ABC):
         text = json.dumps(header, allow_nan=False, separators=(",", ":"))
         if len(text) <= _INDENT_LIMIT:
             text = _pretty(header)
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        if arrays:
-            _atomic_write(npz_path, lambda f: _write_npz(f, arrays))
-        _atomic_write(json_path, lambda f: f.write((text + "\n").encode("utf-8")))
+        try:
+            json_path.parent.mkdir(parents=True, exist_ok=True)
+            if arrays:
+                _atomic_write(npz_path, lambda f: _write_npz(f, arrays))
+            _atomic_write(json_path, lambda f: f.write((text + "\n").encode("utf-8")))
+        except OSError as exc:
+            raise ResultFileError(f"{json_path}: cannot be written ({exc.strerror or exc}): "
+                                  "expected a path in a writable folder") from None
         return json_path
 
     @classmethod
     def load(cls, path, **options):
         """Read a result written by :meth:`save` (``path`` with or without ``.json``).
 
+        Only regular files are read (a FIFO, a device or a folder is refused before it is
+        opened). ``allow_large=True`` lifts the size limits: the JSON's
+        :data:`~optform._limits.INPUT_BYTES_LIMIT` and the arrays'
+        :data:`~optform._limits.MEMORY_LIMIT` (their sizes are read from the headers
+        before any array is).
+
         Raises
         ------
         ResultFileError
-            The file is missing, empty, truncated, not JSON, of another kind or format
-            version, its arrays are missing, mistyped, of the wrong shape or do not match
-            their checksums, or it fails the class's own consistency checks.
+            The file is missing, not a regular file, empty, truncated, not JSON (or nested
+            deeper than ``NESTING_LIMIT``), of another kind or format version, its arrays
+            are missing, mistyped, of the wrong shape (their headers are checked before
+            their data is read) or do not match their checksums, or it fails the class's
+            own consistency checks.
+        SizeLimitError
+            The JSON or the arrays it declares are above the size limits (unless
+            ``allow_large``), before they are read.
         """
         json_path, npz_path = result_paths(path)
+        _check_options(options)
         reader = _Reader(json_path, options)
         head = reader.header(cls.record_kind)
         arrays = reader.arrays(npz_path, head["arrays"])
@@ -655,6 +728,15 @@ class ResultRecord(ABC):
                                f"{exc})") from exc
 
 
+def _check_options(options: dict) -> None:
+    """The load options every kind shares are booleans (``verify``, ``allow_large``)."""
+    from ._validation import check_bool
+
+    for key in ("verify", "allow_large"):
+        if key in options:
+            check_bool(key, options[key])
+
+
 def load_result(path, **options) -> Any:
     """Read any saved result (its class is the ``kind`` in the file's header).
 
@@ -673,6 +755,7 @@ def load_result(path, **options) -> Any:
     0.8
     """
     json_path, _ = result_paths(path)
+    _check_options(options)
     kind = _Reader(json_path, options).header(None)["kind"]
     cls = ResultRecord._registry.get(kind)
     if cls is None and kind in _KINDS:

@@ -546,3 +546,52 @@ def check_inside(name: str, path, root):
             f"{name}={describe(str(path))} resolves to {str(full)!r}, outside "
             f"{str(base)!r}: expected a path inside that folder")
     return full
+
+
+# ------------------------------------------------------------------ sizes
+def check_limit(what: str, estimate: float, limit: float, unit: str, detail: str,
+                allow_large: bool, *, limit_name: str, where: str = "optform._limits",
+                hint: str | None = None) -> None:
+    """Raise :class:`~optform.errors.SizeLimitError` when ``estimate > limit`` (unless
+    ``allow_large``), before anything of that size is allocated or read.
+
+    Parameters
+    ----------
+    what : str
+        The quantity (``"memory"``, ``"work"``, ``"vehicles"``, ``"bytes"``, ...), kept
+        as the error's ``quantity``.
+    estimate, limit : float
+        The estimate and the documented limit, in ``unit`` (``"bytes"``, ``"flop"``,
+        ``"vehicles"``, or any other unit name).
+    detail : str
+        What was estimated, from which parameters (the start of the message).
+    limit_name, where : str
+        The limit's constant and the module that documents it.
+    hint : str, optional
+        How to lift the limit (default :data:`optform._limits.ALLOW_LARGE_HINT`).
+
+    Examples
+    --------
+    >>> check_limit("vehicles", 10**9, 10**6, "vehicles", "ring(n=1000000000)", False,
+    ...             limit_name="VEHICLE_LIMIT")
+    Traceback (most recent call last):
+    ...
+    optform.errors.SizeLimitError: ring(n=1000000000): N = 1000000000 exceeds VEHICLE_LIMIT = 1000000 (optform._limits); pass allow_large=True (command line: --allow-large) to run it anyway
+    """
+    from ._limits import ALLOW_LARGE_HINT, human_bytes
+    from .errors import SizeLimitError
+
+    if allow_large or not estimate > limit:
+        return
+    if unit == "bytes":
+        est = (f"estimated memory {human_bytes(estimate)}" if what == "memory"
+               else f"{human_bytes(estimate)}")
+        lim = human_bytes(limit)
+    elif unit == "vehicles":
+        est, lim = f"N = {int(estimate)}", f"{int(limit)}"
+    else:
+        est, lim = f"estimated {what} {estimate:.3g} {unit}", f"{limit:.3g} {unit}"
+    raise SizeLimitError(
+        f"{detail}: {est} exceeds {limit_name} = {lim} ({where}); "
+        f"{ALLOW_LARGE_HINT if hint is None else hint}", estimate=estimate, limit=limit,
+        quantity=what)

@@ -49,6 +49,7 @@ __all__ = ["main", "build_parser", "exit_code_for", "study_names", "resolve_stud
            "run_study", "repo_root", "to_json"]
 
 EXIT_OK, EXIT_NEGATIVE, EXIT_USAGE, EXIT_UNKNOWN, EXIT_INTERNAL = 0, 1, 2, 3, 70
+EXIT_INTERRUPTED = 130
 
 #: optional modules -> the extra of pyproject.toml that installs them
 OPTIONAL_MODULES = {"lap": "bench", "ortools": "bench", "dask": "dask", "distributed": "dask",
@@ -267,13 +268,13 @@ def cmd_run(args) -> int:
     from . import load_scenario, simulate
     from ._io import output_path
 
-    scenario = load_scenario(args.file)
+    allow_large = bool(getattr(args, "allow_large", False))
+    scenario = load_scenario(args.file, allow_large=allow_large)
     out = _default_out(args, "runs")
     stem = output_path(out, scenario.name)  # inside --out, checked before the run
     for suffix in (".npz", ".json", ".png"):  # a symbolic link planted in --out included
         output_path(out, scenario.name, suffix)
-    result = simulate(scenario, progress=not args.json,
-                      allow_large=bool(getattr(args, "allow_large", False)))
+    result = simulate(scenario, progress=not args.json, allow_large=allow_large)
     big = not args.json and _large_result(result)
     t0 = time.perf_counter()
     if big:
@@ -429,18 +430,35 @@ def _top_epilog() -> str:
         f"exit codes:\n{codes}\n")
 
 
+class UsageError(Exception):
+    """An argument the parser refused: ``prog`` (``optform margins``) and the message."""
+
+    def __init__(self, prog: str, message: str, usage: str):
+        super().__init__(message)
+        self.prog, self.message, self.usage = prog, message, usage
+
+
+class Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors raise :class:`UsageError` (instead of printing
+    and exiting), so that :func:`main` reports them like every other error: one line on
+    stderr, and under ``--json`` one JSON error document on stdout."""
+
+    def error(self, message):
+        raise UsageError(self.prog, message, self.format_usage())
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``optform`` argument parser (standard library only: fast)."""
     import textwrap
 
-    common = argparse.ArgumentParser(add_help=False)
+    common = Parser(add_help=False)
     common.add_argument("--json", action="store_true",
                         help="one JSON document on stdout (progress stays on stderr)")
     common.add_argument("--out", type=Path, default=None,
                         help="folder for output files (default: a folder in ./optform-out)")
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                         help="show the traceback of an error")
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog="optform", formatter_class=HelpFormatter, epilog=_top_epilog(),
         description="Communication-dependent control of multi-vehicle formations: reproduces\n"
                     "and corrects [P], 'Communication Dependent Control of Multi-Vehicle "
@@ -534,14 +552,65 @@ def _run_command(args) -> int:
     return EXIT_OK if rc is None else int(rc)
 
 
+def _wants_json(argv) -> bool:
+    """``--json`` among the arguments (before a ``--``), for errors raised before parsing
+    succeeded."""
+    for a in (sys.argv[1:] if argv is None else list(argv)):
+        if a == "--":
+            return False
+        if a == "--json":
+            return True
+    return False
+
+
+EXIT_PIPE = 141  # 128 + SIGPIPE: what a shell reports for a writer whose reader left
+
+
+def _stdout_closed() -> int:
+    """Stdout's reader has gone (``optform ... | head -1``): point file descriptor 1 at
+    the null device, so that nothing more (not even the final flush) fails, and return
+    the conventional status, quietly."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+    return EXIT_PIPE
+
+
 def main(argv=None) -> int:
-    """Entry point of the ``optform`` console script; returns the exit code."""
+    """Entry point of the ``optform`` console script; returns the exit code.
+
+    A closed stdout (a reader such as ``head`` that stops early) ends the command
+    quietly with status 141; under ``--json`` every error, argument errors included,
+    is one JSON document on stdout."""
+    try:
+        rc = _main(argv)
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+        return rc
+    except BrokenPipeError:
+        return _stdout_closed()
+
+
+def _usage_error(exc: UsageError, as_json: bool) -> int:
+    """One line on stderr (``optform CMD: error: ...``, pointing at ``--help`` for the
+    usage) and, under ``--json``, the error document on stdout."""
+    print(f"{exc.prog}: error: {exc.message} ({exc.prog} --help shows the options)",
+          file=sys.stderr)
+    if as_json:
+        print(json.dumps({"error": {"type": "UsageError", "message": exc.message,
+                                    "exit_code": EXIT_USAGE}}, indent=2))
+    return EXIT_USAGE
+
+
+def _main(argv) -> int:
     parser = build_parser()
     try:
         args, extra = parser.parse_known_args(argv)
         if extra and not args.accepts_extra:
             _subparser(parser, args.command).error(f"unrecognized arguments: {' '.join(extra)}")
-    except SystemExit as exc:  # --help, --version, and argparse's own errors (code 2)
+    except UsageError as exc:
+        return _usage_error(exc, _wants_json(argv))
+    except SystemExit as exc:  # --help and --version
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     args.extra = extra
     args.debug = getattr(args, "debug", False)
@@ -563,6 +632,9 @@ def main(argv=None) -> int:
     if error is not None:
         doc = {"error": {"type": type(error).__name__, "message": _message(error),
                          "exit_code": rc}}
+    elif rc == EXIT_INTERRUPTED and not docs:
+        doc = {"error": {"type": "KeyboardInterrupt", "message": f"optform {args.command} "
+                         "was interrupted before it finished", "exit_code": rc}}
     elif docs:
         doc = _one_document(docs)
     else:
@@ -575,18 +647,17 @@ def _execute(args) -> tuple[int, BaseException | None]:
     """Run the command; the exit code and the exception it raised (or None), with the
     one-line message already on stderr."""
     try:
-        return _run_command(args), None
+        with _one_line_warnings(args.command):
+            return _run_command(args), None
     except KeyboardInterrupt:
         print(f"optform {args.command}: interrupted", file=sys.stderr)
-        return 130, None
+        return EXIT_INTERRUPTED, None
     except SystemExit as exc:
         if isinstance(exc.code, str):
             print(f"optform {args.command}: {exc.code}", file=sys.stderr)
         return (exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)), None
     except BrokenPipeError:  # e.g. `optform study --list | head -1`
-        with contextlib.suppress(OSError):
-            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - silence the final flush
-        return 141, None
+        return _stdout_closed(), None
     except Exception as exc:  # noqa: BLE001 - every command's errors are classified here
         rc = exit_code_for(exc)
         if args.debug:
@@ -599,6 +670,25 @@ def _execute(args) -> tuple[int, BaseException | None]:
                   + ("" if args.debug else " and the traceback that --debug shows"),
                   file=sys.stderr)
         return rc, exc
+
+
+@contextlib.contextmanager
+def _one_line_warnings(command: str):
+    """Warnings of a command as one line on stderr, ``optform CMD: warning: Category:
+    message`` (the message names the scenario and the margin; the file and line of
+    optform's source that issued it, and that source line, are not the user's concern)."""
+    import warnings
+
+    def one_line(message, category, filename, lineno, line=None):
+        text = " ".join(str(message).split())
+        return f"optform {command}: warning: {category.__name__}: {text}\n"
+
+    saved = warnings.formatwarning  # (how warnings are shown; a recorder still records them)
+    warnings.formatwarning = one_line
+    try:
+        yield
+    finally:
+        warnings.formatwarning = saved
 
 
 @contextlib.contextmanager

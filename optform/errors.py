@@ -40,6 +40,14 @@ __all__ = [
 class OptformError(Exception):
     """Base class of every optform exception."""
 
+    def reworded(self, message: str) -> OptformError:
+        """The same error (its class and its attributes: ``estimate``, ``partial``, ...)
+        with another message, e.g. with the file that held the bad value in front."""
+        new = type(self).__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new.args = (message,)
+        return new
+
 
 class InvalidParameterError(OptformError, ValueError):
     """A scalar or array parameter has an invalid value (sign, range, type of value)."""

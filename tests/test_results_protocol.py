@@ -300,7 +300,7 @@ def test_an_interrupted_save_leaves_the_previous_files_intact(runs, tmp_path, mo
         raise OSError("disk full")
 
     monkeypatch.setattr(np.lib.format, "write_array", broken)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(ResultFileError, match="disk full"):  # an optform error, not OSError
         runs["compiled-timetable"].save(tmp_path / "r")
     assert (p.read_bytes(), p.with_suffix(".npz").read_bytes()) == before
     assert sorted(f.name for f in tmp_path.iterdir()) == ["r.json", "r.npz"]  # no temporaries

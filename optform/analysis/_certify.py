@@ -45,7 +45,14 @@ from pathlib import Path
 import numpy as np
 
 from .._results import ArraySpec, ResultRecord, frozen
-from .._validation import check_choice, check_positive, describe, make_rng
+from .._validation import (
+    check_bool,
+    check_choice,
+    check_int,
+    check_positive,
+    describe,
+    make_rng,
+)
 from ..errors import InvalidParameterError, OptformError
 
 __all__ = ["certify_trigger", "certify_schedule", "max_certified_tau", "TriggerCertificate",
@@ -511,6 +518,70 @@ def _setup(topology, law, pinning, formation, gain, dim):
     return probe, LoopData(tuple(mats), gain), mats
 
 
+#: Work a Monte Carlo of ``certify_trigger`` may be estimated at before it is refused
+#: (vehicle-seconds simulated: ``trials x (N x horizon + MONTE_CARLO_RUN_OVERHEAD)``;
+#: override ``allow_large=True`` / ``--allow-large``). One vehicle-second of a
+#: self-triggered run costs about 30 us here, a run about 5 ms besides: 1e7 is about
+#: five minutes; the default certify (20 runs of 4 vehicles over 20 s) is 5600.
+MONTE_CARLO_WORK_LIMIT = 1e7
+#: the cost of one run besides its vehicle-seconds (5 ms / 30 us), in vehicle-seconds
+MONTE_CARLO_RUN_OVERHEAD = 200.0
+#: ``K g horizon`` (``g`` the largest row sum of ``|M|``) above which the loop's time
+#: scale ``1 / (K g)`` is below float64's resolution of the horizon (1e-12 relative)
+TIME_SCALE_LIMIT = 1e12
+
+
+def check_certify_work(trials: int, n: int, horizon: float, allow_large: bool) -> float:
+    """The Monte Carlo's work estimate (vehicle-seconds); :class:`SizeLimitError` above
+    :data:`MONTE_CARLO_WORK_LIMIT` unless ``allow_large``, before anything runs."""
+    from .._validation import check_limit
+
+    work = float(trials) * (float(n) * float(horizon) + MONTE_CARLO_RUN_OVERHEAD)
+    check_limit("work", work, MONTE_CARLO_WORK_LIMIT, "vehicle-seconds",
+                f"certify: trials={trials} Monte Carlo runs of N = {n} vehicles over "
+                f"horizon = {horizon:g} s", allow_large, limit_name="MONTE_CARLO_WORK_LIMIT",
+                where="optform.analysis._certify")
+    return work
+
+
+#: floating-point operations of a dense eigen-solve (about ``10 N^3``) above which
+#: ``certify_schedule`` refuses it (N about 2700; a minute here); override ``allow_large``
+DENSE_EIGEN_WORK = 2e11
+
+
+def check_dense_work(n: int, what: str, allow_large: bool) -> None:
+    """Refuse a dense ``(N, N)`` eigen-solve above :data:`DENSE_EIGEN_WORK` flop (or its
+    ``3 x 8 N^2`` bytes above ``MEMORY_LIMIT``) unless ``allow_large``."""
+    from .._limits import MEMORY_LIMIT
+    from .._validation import check_limit
+
+    check_limit("memory", 24.0 * n * n, MEMORY_LIMIT, "bytes", f"{what}, a dense eigen-solve "
+                f"of N = {n}", allow_large, limit_name="MEMORY_LIMIT")
+    check_limit("work", 10.0 * float(n) ** 3, DENSE_EIGEN_WORK, "flop", f"{what}, a dense "
+                f"eigen-solve of N = {n}", allow_large, limit_name="DENSE_EIGEN_WORK",
+                where="optform.analysis._certify")
+
+
+def _check_entry(probe, loop, trials, horizon, allow_large) -> None:
+    """What ``certify_trigger`` refuses before any work: one unpinned vehicle, a time
+    scale float64 cannot resolve, a Monte Carlo above its work limit."""
+    n = probe.topology.n
+    if n == 1 and not np.any(np.asarray(probe.pinning) > 0):
+        raise InvalidParameterError(
+            "topology has n=1 vehicle and pinning=0: one unpinned vehicle has M = 0 (no "
+            "neighbour, no pinning), so a self-triggered rule has nothing to trigger on; "
+            "expected pinning > 0 or at least 2 vehicles")
+    g = max(float(abs(m).sum(axis=1).max()) for m in loop.matrices)
+    scale = loop.gain * g * float(horizon)
+    if not scale <= TIME_SCALE_LIMIT:
+        raise InvalidParameterError(
+            f"gain={loop.gain:g} is invalid here: K g horizon = {scale:.3g} (g = {g:.3g}, the "
+            f"largest row sum of |M|) exceeds {TIME_SCALE_LIMIT:g}: the loop's time scale "
+            f"1/(K g) is below what float64 resolves over a {float(horizon):g} s horizon; "
+            "expected a smaller gain (or rescale the time unit)")
+    check_certify_work(trials, n, horizon, allow_large)
+
+
 def _pinned(probe) -> bool:
     """Random formation offsets per run: only where they leave ``M`` unchanged (the
     displacement law with pinning; the other laws' ``M`` depends on the formation)."""
@@ -675,7 +746,7 @@ def certify_trigger(topology, rule="dfj", *, law="displacement", pinning=0.0, fo
                     tau_min=None, tau_max=None, trials: int = 20, horizon: float = 20.0,
                     search: bool = True, search_evals: int = 60, search_time: float = 2.0,
                     lmi: bool = True, rng=0, executor: str = "auto", workers=None, out=None,
-                    progress: bool = False) -> TriggerCertificate:
+                    progress: bool = False, allow_large: bool = False) -> TriggerCertificate:
     """Answer for a self-triggered rule's own claim with CERTIFIED, REFUTED or UNKNOWN.
 
     Parameters
@@ -703,10 +774,25 @@ def certify_trigger(topology, rule="dfj", *, law="displacement", pinning=0.0, fo
         ``PARALLEL_N`` vehicles on.
     out : path, optional
         Folder for the JSON report and the counterexample TOML.
+    progress : bool
+        Progress lines on stderr.
+    allow_large : bool
+        Run even when the Monte Carlo's work estimate (:func:`check_certify_work`) exceeds
+        :data:`MONTE_CARLO_WORK_LIMIT`.
 
     Returns
     -------
     TriggerCertificate
+
+    Raises
+    ------
+    InvalidParameterError
+        A parameter of the wrong type or range (the message names it), one unpinned
+        vehicle (``M = 0``: nothing to trigger on), a gain whose time scale
+        ``1 / (K g)`` the horizon cannot resolve in float64.
+    SizeLimitError
+        The Monte Carlo's work estimate above :data:`MONTE_CARLO_WORK_LIMIT` (unless
+        ``allow_large``), before anything runs.
 
     Examples
     --------
@@ -730,6 +816,11 @@ def certify_trigger(topology, rule="dfj", *, law="displacement", pinning=0.0, fo
             raise InvalidParameterError(f"{name}={describe(val)} is invalid: expected an "
                                         "integer >= 0")
     search_time = check_positive("search_time", search_time)
+    for name, val in (("search", search), ("lmi", lmi), ("progress", progress),
+                      ("allow_large", allow_large)):
+        check_bool(name, val)
+    if workers is not None:
+        check_int("workers", workers, minimum=1)
     if not isinstance(executor, str) or executor != "auto":
         from ..sweep import executor_from_name
 
@@ -738,6 +829,7 @@ def certify_trigger(topology, rule="dfj", *, law="displacement", pinning=0.0, fo
     seed = rng if isinstance(rng, int) else None
     probe, loop, mats = _setup(topology, law, pinning, formation, gain, dim)
     n = probe.topology.n
+    _check_entry(probe, loop, trials, horizon, allow_large)
     label = f"certify_{probe.topology.name}_{rule.rule_name}"
     claim = rule.guarantee()
     kind = _claim_kind(claim)
@@ -1005,7 +1097,7 @@ def certify_schedule(topology, tau_max, *, kind: str = "individual", tau_min: fl
                      law="displacement", pinning=1.0, formation=None, gain: float = 1.0,
                      dim: int = 1, sampling: str = "hub", trials: int = 20,
                      horizon: float = 20.0, search: bool = True, rng=0, out=None,
-                     progress: bool = False) -> TriggerCertificate:
+                     progress: bool = False, allow_large: bool = False) -> TriggerCertificate:
     """Certify that every surfacing schedule in a box converges, or refute it.
 
     The claim: with ``kind="individual"`` every schedule in which vehicle ``i``'s
@@ -1033,6 +1125,9 @@ def certify_schedule(topology, tau_max, *, kind: str = "individual", tau_min: fl
     seed = rng if isinstance(rng, int) else None
     probe, loop, mats = _setup(topology, law, pinning, formation, gain, dim)
     n = probe.topology.n
+    check_certify_work(trials, n, check_positive("horizon", horizon),
+                       check_bool("allow_large", allow_large))
+    check_dense_work(n, "certify_schedule: the exact common period", allow_large)
     from ._trigger_lmi import _check_box
 
     tmax = _check_box("tau_max", tau_max, n)  # 1 or N values > 0, inf allowed
@@ -1249,6 +1344,7 @@ def max_certified_tau(topology, *, kind: str = "individual", law="displacement",
     from ._trigger_lmi import max_tau_lmi
 
     check_choice("kind", kind, ("individual", "periodic"))
+    check_choice("sampling", sampling, ("hub", "broadcast"))
     _, loop, _ = _setup(topology, law, pinning, formation, gain, 1)
     return max_tau_lmi(loop, kind="asynchronous" if kind == "individual" else "synchronous",
                        sampling=sampling, rel_tol=rel_tol, rate=rate)

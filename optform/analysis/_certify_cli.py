@@ -29,12 +29,13 @@ def run(args: argparse.Namespace) -> int:
         from ..graphs import named
 
         named("figure3", args.n)  # refuses any n but 5 with the family's own message
-    topo = load_topology(args.topology, 4 if args.n is None else args.n, args.seed)
+    allow_large = bool(getattr(args, "allow_large", False))
+    _refuse_unused(args)
+    topo = load_topology(args.topology, 4 if args.n is None else args.n, args.seed,
+                         allow_large=allow_large)
     out = Path(args.out) if getattr(args, "out", None) is not None else (
         Path("optform-out") / "certify")
     as_json = getattr(args, "json", False)
-    if args.max_tau and args.schedule is None:
-        raise InvalidParameterError("--max-tau needs --schedule periodic or individual")
     if args.schedule is not None:
         pinning = 1.0 if args.pinning is None else args.pinning
         if args.max_tau:
@@ -57,10 +58,12 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidParameterError(
                 f"--tau-max={args.tau_max!r} is invalid with --schedule: expected a finite "
                 "interval bound (s), or --max-tau")
+        extra = {} if args.tau_min is None else {"tau_min": args.tau_min}
         cert = certify_schedule(topo, args.tau_max, kind=args.schedule, pinning=pinning,
                                 gain=args.gain, dim=args.dim, trials=args.trials,
                                 horizon=args.horizon, search=args.search, rng=args.seed,
-                                out=out, progress=not as_json)
+                                out=out, progress=not as_json, allow_large=allow_large,
+                                **extra)
     else:
         cert = certify_trigger(topo, rule=args.rule, a=args.a, sigma=args.sigma,
                                epsilon=args.epsilon, tau_min=args.tau_min,
@@ -69,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
                                dim=args.dim, trials=args.trials, horizon=args.horizon,
                                lmi=args.lmi, search=args.search, rng=args.seed,
                                executor=args.executor, workers=args.workers, out=out,
-                               progress=False)
+                               progress=False, allow_large=allow_large)
     if as_json:
         doc = cert.to_dict()
         doc.pop("trace", None)
@@ -79,3 +82,34 @@ def run(args: argparse.Namespace) -> int:
         print(cert.table())
         print(f"report: {cert.report}")
     return cert.exit_code
+
+
+#: options of a rule's certificate that a schedule's certificate does not use
+_RULE_ONLY = ("a", "sigma", "epsilon")
+
+
+def _refuse_unused(args) -> None:
+    """Refuse options the chosen certificate would ignore (they would be silently
+    dropped otherwise)."""
+    from ..errors import InvalidParameterError
+
+    if args.max_tau and args.schedule is None:
+        raise InvalidParameterError("--max-tau needs --schedule periodic or individual")
+    if args.schedule is not None:
+        given = [f"--{k.replace('_', '-')}" for k in _RULE_ONLY if getattr(args, k) is not None]
+        if not args.lmi:
+            given.append("--no-lmi")
+        if args.executor != "auto" or args.workers is not None:
+            given.append("--executor/--workers")
+        if given:
+            raise InvalidParameterError(
+                f"{', '.join(given)} apply to a rule's certificate (--rule), not to --schedule "
+                f"{args.schedule}: expected them without --schedule")
+        if args.max_tau:
+            unused = [flag for flag, used in (
+                ("--tau-max", args.tau_max is not None), ("--tau-min", args.tau_min is not None),
+                ("--no-search", not args.search)) if used]
+            if unused:
+                raise InvalidParameterError(
+                    f"{', '.join(unused)} do not apply to --max-tau, which finds the largest "
+                    "certified tau_max by bisection: expected them without --max-tau")

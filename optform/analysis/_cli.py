@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -32,20 +33,23 @@ FAMILIES = MARGIN_FAMILIES
 _FILE_SUFFIXES = (".json", ".npy", ".csv", ".txt")
 
 
-def load_topology(spec: str, n: int | None, seed: int | None) -> Topology:
+def load_topology(spec: str, n: int | None, seed: int | None, *,
+                  allow_large: bool = False) -> Topology:
     """A topology from a name (``optform.graphs.named``) or a file
     (:func:`optform.graphs.load_topology`: ``.json`` with the keys of a scenario's
     ``[topology]`` table, ``.npy`` or ``.csv``/``.txt`` adjacency).
 
-    A ``spec`` that names an existing path, or ends in one of the file suffixes, is a
-    file; anything else is a topology name.
+    A ``spec`` that names an existing path (a file, or anything else that exists, which
+    the reader then refuses), or ends in one of the file suffixes, is a file; anything
+    else is a topology name. ``allow_large`` lifts the size limits
+    (``--allow-large``).
     """
     path = Path(spec)
-    if path.suffix.lower() in _FILE_SUFFIXES or path.exists():
-        return load_topology_file(path)
+    if path.suffix.lower() in _FILE_SUFFIXES or os.path.lexists(path):
+        return load_topology_file(path, allow_large=allow_large)
     name = "random_geometric" if spec == "rgg" else spec
     kwargs = {"rng": seed} if name in ("random_geometric", "k_nearest") else {}
-    return named(name, None if name == "figure3" else n, **kwargs)
+    return named(name, None if name == "figure3" else n, allow_large=allow_large, **kwargs)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -131,7 +135,7 @@ def _sweep(args) -> int:
     t0 = time.perf_counter()
     for fam in fams:
         for n in ns:
-            g = load_topology(fam, n, args.seed)
+            g = load_topology(fam, n, args.seed, allow_large=args.allow_large)
             m = margins(g, gain=args.gain, pinning=_pinning(args.pinning, n), method=args.method,
                         allow_large=args.allow_large)
             rows.append({"family": fam, "n": n, "lambda_2": m.lambda_2,
@@ -178,9 +182,13 @@ def run(args: argparse.Namespace) -> int:
     from ._margins import margins
     from ._monodromy import periods_stability
 
+    if args.offsets is not None and args.periods is None:
+        raise InvalidParameterError(
+            f"--offsets={','.join(f'{v:g}' for v in args.offsets)} is given without --periods: "
+            "expected --periods (the individual surfacing periods the offsets belong to)")
     if args.sweep_n is not None:
         return _sweep(args)
-    g = load_topology(args.topology, args.n, args.seed)
+    g = load_topology(args.topology, args.n, args.seed, allow_large=args.allow_large)
     if args.plot:  # a name that cannot be a file name is refused before any work
         output_path(Path("."), f"margins_{g.name}_{args.law}", ".png")
     pinning = _pinning(args.pinning, g.n)

@@ -91,7 +91,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .._results import ArraySpec, ResultRecord, axes_for, frozen
-from .._validation import check_choice, describe
+from .._validation import check_bool, check_choice, check_positive, describe
 from ..errors import InvalidParameterError, ShapeMismatchError
 
 __all__ = ["LMICertificate", "TauMaxCertificate", "asynchronous_lmi", "synchronous_lmi",
@@ -105,6 +105,9 @@ SAMPLINGS = ("hub", "broadcast")
 _EPS = 1e-7
 #: the re-checked derivative margin must exceed this times the matrix norm
 _VERIFY_RTOL = 1e-11
+#: smallest ``rel_tol`` of :func:`max_tau_lmi` (a bisection to float64's resolution of
+#: 2.2e-16 would never end; each step is one LMI solve)
+MIN_REL_TOL = 1e-12
 #: dense LMIs are refused above this many rows (CLARABEL factors svec(k)^2 dense blocks)
 MAX_DENSE_ROWS = 400
 #: up to this many vehicles P, P2, P3 live on the two-hop pattern of M; above, on the
@@ -1079,7 +1082,11 @@ def asynchronous_lmi(loop, tau_max, *, sampling: str = "hub", rate: bool = True,
     """
     check_choice("sampling", sampling, SAMPLINGS)
     _validate_loop(loop)
+    check_bool("rate", rate)
     t0 = time.perf_counter()
+    if loop.n > MAX_DENSE_ROWS:  # before the dense copies of M
+        return _refused("asynchronous", f"N = {loop.n} is above the LMI size limit "
+                        f"({MAX_DENSE_ROWS})", loop.n, None, t0)
     mats, ms, unit = _normalise(loop)
     n = mats[0].shape[0]
     h = _check_box("tau_max", tau_max, n)
@@ -1176,7 +1183,11 @@ def synchronous_lmi(loop, tau_max, *, rate: bool = True, rate_steps: int = 12) -
     (True, False)
     """
     _validate_loop(loop)
+    check_bool("rate", rate)
     t0 = time.perf_counter()
+    if loop.n > MAX_DENSE_ROWS:  # before the dense copies of M
+        return _refused("synchronous", f"N = {loop.n} is above the LMI size limit "
+                        f"({MAX_DENSE_ROWS})", loop.n, None, t0)
     mats, ms, unit = _normalise(loop)
     n = mats[0].shape[0]
     h = float(np.max(_check_box("tau_max", tau_max, n)))
@@ -1422,7 +1433,11 @@ def trigger_lmi(loop, condition, *, rate: bool = True, rate_steps: int = 10) -> 
     True
     """
     _validate_loop(loop)
+    check_bool("rate", rate)
     t0 = time.perf_counter()
+    if loop.n > MAX_DENSE_ROWS:  # before the dense copies of M
+        return _refused("trigger", f"N = {loop.n} is above the LMI size limit", loop.n, None,
+                        t0)
     mats, ms, unit = _normalise(loop)
     n = mats[0].shape[0]
     q = np.asarray(condition.q, dtype=float)
@@ -1478,6 +1493,17 @@ def max_tau_lmi(loop, *, kind: str = "asynchronous", sampling: str = "hub", shap
     """
     check_choice("kind", kind, ("asynchronous", "synchronous"))
     _validate_loop(loop)
+    rel_tol = check_positive("rel_tol", rel_tol)
+    if not MIN_REL_TOL <= rel_tol < 1:  # the bisection halves the bracket until it is below
+        # rel_tol * hi: below float64's resolution it would never end
+        raise InvalidParameterError(f"rel_tol={rel_tol!r} is invalid: expected a relative "
+                                    f"tolerance in [{MIN_REL_TOL:g}, 1)")
+    check_bool("rate", rate)
+    if loop.n > MAX_DENSE_ROWS:  # before the dense copies of M
+        n = loop.n
+        cert = _refused(kind, f"N = {n} is above the LMI size limit ({MAX_DENSE_ROWS})", n,
+                        None, time.perf_counter())
+        return TauMaxCertificate(kind, np.zeros(n), 0.0, 0.0, 0.0, float("nan"), cert, [])
     mats = _distinct_axes(loop)
     n = mats[0].shape[0]
     diag = np.max([np.abs(np.diag(m)) for m in mats], axis=0)

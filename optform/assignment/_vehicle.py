@@ -224,8 +224,9 @@ def _costs(p, g, cost):
 
 
 def _learn_rounds(n, known, graph):
+    adj = None if graph is None else _adjacency(n, graph)  # validated whenever it is given
     if known is None:
-        return np.zeros(n, int), None
+        return np.zeros(n, int), adj
     k = np.asarray(known)
     if k.dtype == bool:
         if k.shape != (n,):
@@ -244,7 +245,7 @@ def _learn_rounds(n, known, graph):
         raise InvalidParameterError(
             f"known={describe(known)} is invalid: at least one vehicle must know the slots (a0 = 1)"
         )
-    adj = _adjacency(n, graph)
+    adj = _adjacency(n, graph) if adj is None else adj
     from scipy.sparse.csgraph import shortest_path
 
     d = shortest_path(adj.astype(float), unweighted=True, indices=np.nonzero(mask)[0])
@@ -264,15 +265,17 @@ def _adjacency(n, graph):
         adj = np.ones((n, n), bool)
         np.fill_diagonal(adj, False)
         return adj
-    a = getattr(graph, "adjacency", graph)
-    a = a() if callable(a) else a
-    if hasattr(a, "toarray"):
-        a = a.toarray()
-    a = np.asarray(a, dtype=float)
-    if a.shape != (n, n):
-        raise ShapeMismatchError(f"graph adjacency has shape {a.shape}: expected ({n}, {n})")
-    adj = a != 0
-    np.fill_diagonal(adj, False)
+    from ..graphs import Topology, as_topology
+    from ..graphs._coerce import is_networkx_graph
+
+    if not (isinstance(graph, Topology) or is_networkx_graph(graph)) and hasattr(
+            graph, "adjacency"):  # an object holding its adjacency
+        graph = graph.adjacency() if callable(graph.adjacency) else graph.adjacency
+    # the one coercion of a graph: NaN, negative weights, self loops, strings are refused
+    topo = as_topology(graph, argument="graph")
+    if topo.n != n:
+        raise ShapeMismatchError(f"graph has {topo.n} vehicles: expected one per vehicle ({n})")
+    adj = topo.adjacency_sparse.toarray() != 0
     return adj | adj.T
 
 

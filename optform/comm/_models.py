@@ -196,6 +196,9 @@ class IndividualPeriods(SampledModel):
     def __post_init__(self):
         check_bool("extrapolate", self.extrapolate)
         per = as_float_array("periods", self.periods, ndim=1)
+        if per.size == 0:
+            raise InvalidParameterError("periods=() is invalid: expected one period > 0 per "
+                                        "vehicle (at least one)")
         for k, p in enumerate(per):
             check_positive(f"periods[{k}]", p)
         off = np.zeros_like(per) if self.offsets is None else as_float_array(

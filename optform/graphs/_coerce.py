@@ -98,7 +98,8 @@ def _first_bad(mat, mask_fn):
         coo = mat.tocoo()
         k = np.flatnonzero(mask_fn(coo.row, coo.col, coo.data))
         return None if k.size == 0 else ((coo.row[k[0]], coo.col[k[0]]), coo.data[k[0]])
-    rows, cols = np.indices(mat.shape)
+    n = mat.shape[0]
+    rows, cols = np.arange(n)[:, None], np.arange(n)[None, :]  # broadcast: no (N, N) indices
     bad = np.argwhere(mask_fn(rows, cols, mat))
     return None if bad.size == 0 else (tuple(bad[0]), mat[tuple(bad[0])])
 

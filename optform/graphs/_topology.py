@@ -19,7 +19,47 @@ from .._validation import (
 )
 from ..errors import DisconnectedGraphError, GraphError, OptformError
 
-__all__ = ["Topology"]
+__all__ = ["Topology", "check_topology_size"]
+
+
+def check_topology_size(n: int, entries: float, what: str, allow_large: bool = False) -> None:
+    """Refuse a topology of more than :data:`optform._limits.VEHICLE_LIMIT` vehicles, or
+    whose construction is estimated above :data:`optform._limits.MEMORY_LIMIT` bytes
+    (``TOPOLOGY_BYTES_PER_VEHICLE`` per vehicle and ``TOPOLOGY_BYTES_PER_ENTRY`` per
+    stored adjacency entry), before anything of that size is allocated.
+
+    Parameters
+    ----------
+    n : int
+        Vehicles.
+    entries : float
+        Stored entries of the adjacency (twice the edges of an undirected graph).
+    what : str
+        The call, for the message (``"ring(n=1000000000000)"``).
+    allow_large : bool
+        Lift both limits.
+
+    Raises
+    ------
+    SizeLimitError
+        Naming the estimate, the limit and the override (``allow_large=True``,
+        ``--allow-large``).
+    """
+    from .._limits import (
+        MEMORY_LIMIT,
+        TOPOLOGY_BYTES_PER_ENTRY,
+        TOPOLOGY_BYTES_PER_VEHICLE,
+        VEHICLE_LIMIT,
+    )
+    from .._validation import check_limit
+
+    check_bool("allow_large", allow_large)
+    check_limit("vehicles", n, VEHICLE_LIMIT, "vehicles", what, allow_large,
+                limit_name="VEHICLE_LIMIT")
+    estimate = TOPOLOGY_BYTES_PER_VEHICLE * float(n) + TOPOLOGY_BYTES_PER_ENTRY * float(entries)
+    check_limit("memory", estimate, MEMORY_LIMIT, "bytes",
+                f"{what} ({float(entries):.3g} adjacency entries)", allow_large,
+                limit_name="MEMORY_LIMIT")
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,7 +118,7 @@ class Topology:
     # ------------------------------------------------------------------ constructors
     @classmethod
     def from_edges(cls, n: int, edges, directed: bool = False, weights=None,
-                   name: str = "custom") -> Topology:
+                   name: str = "custom", *, allow_large: bool = False) -> Topology:
         """Build from an edge list.
 
         Parameters
@@ -90,10 +130,23 @@ class Topology:
             ``i`` uses ``j``'s information (``a_ij = 1``).
         weights : sequence of float, optional
             One positive weight per edge (default 1).
+        allow_large : bool
+            Build it even above :data:`optform._limits.VEHICLE_LIMIT` vehicles or the
+            memory estimate (:func:`check_topology_size`).
+
+        Raises
+        ------
+        SizeLimitError
+            ``n`` above the limits, before anything of size ``n`` is allocated.
+        GraphError
+            Edges that are not pairs of vehicle indices, self loops, edges listed twice,
+            weights that are not positive.
         """
         n = check_int("n", n, minimum=1)
         check_bool("directed", directed)
         check_str("name", name)
+        check_topology_size(n, 2 * len(edges) if hasattr(edges, "__len__") else 0,
+                            f"Topology.from_edges(n={n})", allow_large)
         e = as_index_pairs("edges", edges, n)
         if np.any(e[:, 0] == e[:, 1]):
             i = int(e[e[:, 0] == e[:, 1]][0, 0])

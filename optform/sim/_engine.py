@@ -505,7 +505,7 @@ def simulate(scenario, *, engine: str | None = None, progress: bool | None = Non
     gives exactly ``e_{k+1} = (I - tau K M) e_k``.
     """
     from ..comm import CommonPeriod, SampledModel, TriggerRule
-    from ._scenario import Scenario
+    from ._scenario import ENGINES, Scenario
 
     if not isinstance(scenario, Scenario):
         from ..errors import InvalidParameterError
@@ -518,6 +518,12 @@ def simulate(scenario, *, engine: str | None = None, progress: bool | None = Non
 
         raise InvalidParameterError(
             f"allow_large={allow_large!r} is invalid: expected True or False")
+    from .._validation import check_bool, check_choice
+
+    if engine is not None:  # None: the scenario's own (validated by Scenario)
+        check_choice("engine", engine, ENGINES)
+    if progress is not None:
+        check_bool("progress", progress)
     scenario = scenario.resolved()
     engine = engine or scenario.engine
     show = True if progress is None else bool(progress)

@@ -65,7 +65,9 @@ import math
 
 import numpy as np
 
-from ..errors import NumericalError, SizeLimitError
+from .._limits import ALLOW_LARGE_HINT, MEMORY_LIMIT, human_bytes
+from .._validation import check_limit
+from ..errors import NumericalError
 
 __all__ = ["MEMORY_LIMIT", "CONTINUOUS_WORK_LIMIT", "STATE_LIMIT", "MARGIN_CHECK_LIMIT",
            "MARGIN_CHECK_WORK", "EIGEN_LIMIT", "PLOT_VEHICLE_LIMIT", "PROGRESS_EVENTS",
@@ -74,7 +76,6 @@ __all__ = ["MEMORY_LIMIT", "CONTINUOUS_WORK_LIMIT", "STATE_LIMIT", "MARGIN_CHECK
            "check_initial_state", "first_unhealthy", "margin_check", "human_bytes",
            "ALLOW_LARGE_HINT"]
 
-MEMORY_LIMIT = 4 * 1024 ** 3
 CONTINUOUS_WORK_LIMIT = 5e10
 STATE_LIMIT = 1e100
 MARGIN_CHECK_LIMIT = 500
@@ -89,10 +90,6 @@ PROGRESS_RESULT_ENTRIES = 20_000_000
 #: with tracemalloc: 5.0-6.0)
 SAMPLE_ARRAYS = 6
 
-#: how to lift a size limit, quoted by every SizeLimitError
-ALLOW_LARGE_HINT = "pass allow_large=True (command line: --allow-large) to run it anyway"
-
-
 def event_bytes(dim: int, reference: bool = False) -> int:
     """Peak bytes per surfacing: measured with tracemalloc, 74 + 32 d for the compiled
     loops (events table, timetable, sort keys, the sorted copy of the exact trajectory),
@@ -100,14 +97,6 @@ def event_bytes(dim: int, reference: bool = False) -> int:
     about 900 bytes for the Python reference loop (one small array per column and
     event)."""
     return (1000 + 48 * dim) if reference else (80 + 48 * dim)
-
-
-def human_bytes(b: float) -> str:
-    """``2147483648 -> '2.0 GiB'``."""
-    for unit, size in (("GiB", 1024 ** 3), ("MiB", 1024 ** 2), ("KiB", 1024)):
-        if b >= size:
-            return f"{b / size:.3g} {unit}"
-    return f"{int(b)} B"
 
 
 def estimate_events(model, n: int, horizon: float) -> float | None:
@@ -138,18 +127,8 @@ def check_size(what: str, estimate: float, limit: float, unit: str, detail: str,
     ``what`` names the quantity ("memory", "work" or "vehicles"), ``unit`` its unit
     ("bytes", "flop", "vehicles"), ``detail`` says what was estimated and from which
     parameters."""
-    if allow_large or not estimate > limit:
-        return
-    if unit == "bytes":
-        est, lim = f"estimated memory {human_bytes(estimate)}", human_bytes(limit)
-    elif unit == "vehicles":
-        est, lim = f"N = {int(estimate)}", f"{int(limit)}"
-    else:
-        est, lim = f"estimated {what} {estimate:.3g} {unit}", f"{limit:.3g} {unit}"
-    raise SizeLimitError(
-        f"{detail}: {est} exceeds {_LIMIT_NAMES.get(what, 'the limit')} = {lim} "
-        f"(optform.sim._guards); {ALLOW_LARGE_HINT}", estimate=estimate, limit=limit,
-        quantity=what)
+    check_limit(what, estimate, limit, unit, detail, allow_large,
+                limit_name=_LIMIT_NAMES.get(what, "the limit"), where="optform.sim._guards")
 
 
 def max_rows(dim: int, allow_large: bool, reference: bool = False) -> int:
@@ -223,8 +202,8 @@ def margin_check(scenario, matrices, forms=None, spectra=None) -> tuple[list[str
 
     model = scenario.communication
     gain = scenario.gain
-    where = (f"law {scenario.law.name!r} on topology {scenario.topology.name!r} with "
-             f"K = {gain:g}")
+    where = (f"scenario {scenario.name!r} (law {scenario.law.name!r} on topology "
+             f"{scenario.topology.name!r}, K = {gain:g})")
     if not (model.continuous or isinstance(model, CommonPeriod | IndividualPeriods)):
         return [], (f"not checked: {type(model).__name__} has no margin computed before the "
                     "run (self-triggered rules: optform certify)")
@@ -232,6 +211,8 @@ def margin_check(scenario, matrices, forms=None, spectra=None) -> tuple[list[str
         return _individual_check(scenario, model, matrices, where)
     if model.continuous and spectra is not None and all(w is not None for w in spectra):
         lmin = min(_nonzero_min(w, scenario) for w in spectra)
+        if lmin == float("inf"):
+            return [], "ok: continuous, no mode besides the consensus (zero) mode"
         if lmin > 0:
             return [], f"ok: continuous, convergence rate K lambda_min = {gain * lmin:.6g}/s"
         return [_unstable(where, lmin)], "warned: not stable"
@@ -240,6 +221,8 @@ def margin_check(scenario, matrices, forms=None, spectra=None) -> tuple[list[str
         # a built-in law's symmetric form is positive semidefinite (and its zero mode, when
         # unpinned, is the excluded consensus): only lambda_max can break the margin
         g = max(float(abs(sp_csr(m)).sum(axis=1).max()) for m in matrices)
+        if g == 0.0:  # M = 0 (one unpinned vehicle): nothing couples, no period can break it
+            return [], "ok: M = 0 (no coupling), so no period can destabilise the loop"
         if model.period * gain * g < 2.0:
             return [], (f"ok: period {model.period:g} s < 2/(K g) = {2.0 / (gain * g):.6g} s "
                         f"<= tau* (g = {g:.6g}: Gershgorin bound of lambda_max)")
@@ -268,14 +251,16 @@ def sp_csr(m):
 def _without_zero_mode(w, scenario) -> np.ndarray:
     """A spectrum with its zero (consensus) mode removed when nothing is pinned."""
     w = np.asarray(w)
-    if not np.any(scenario.pinning > 0) and w.size > 1:
+    if not np.any(scenario.pinning > 0) and w.size:  # one vehicle: only the zero mode
         w = np.delete(w, int(np.argmin(np.abs(w))))
     return w
 
 
 def _nonzero_min(w, scenario) -> float:
-    """Smallest real part of a spectrum, the zero mode removed when nothing is pinned."""
-    return float(np.min(np.real(_without_zero_mode(w, scenario))))
+    """Smallest real part of a spectrum, the zero mode removed when nothing is pinned
+    (``inf`` when no other mode is left: one unpinned vehicle, nothing to converge)."""
+    w = _without_zero_mode(w, scenario)
+    return float(np.min(np.real(w))) if w.size else float("inf")
 
 
 def _unstable(where, lmin) -> str:

@@ -495,7 +495,7 @@ class Result(ResultRecord):
 
     # ------------------------------------------------------------------ save / load
     @classmethod
-    def load(cls, path, *, verify: bool = True) -> Result:
+    def load(cls, path, *, verify: bool = True, allow_large: bool = False) -> Result:
         """Read a Result written by :meth:`save` (``path`` with or without ``.json``).
 
         Parameters
@@ -511,16 +511,21 @@ class Result(ResultRecord):
             :data:`REPLAY_EVENT_TIMES` event times with the reference engine. ``False``
             skips these (for a scenario that cannot be rebuilt, e.g. a user's own law
             or a callable path); the checks of the file itself always run.
+        allow_large : bool
+            Read files above the size limits (the JSON's ``INPUT_BYTES_LIMIT``, the arrays'
+            ``MEMORY_LIMIT``); their sizes are read from the headers first.
 
         Raises
         ------
+        SizeLimitError
+            The files are above the size limits (unless ``allow_large``).
         ResultFileError
             The file is not a saved Result (missing, empty, truncated, another kind or
             format version, arrays missing or of the wrong dtype or shape, checksums
             that do not match), its statistics do not match its arrays, or (with
             ``verify``) its trajectory does not match its scenario.
         """
-        return super().load(path, verify=verify)
+        return super().load(path, verify=verify, allow_large=allow_large)
 
     @classmethod
     def _from_record(cls, record: dict, reader) -> Result:

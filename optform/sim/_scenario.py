@@ -62,9 +62,10 @@ from ..errors import (
     OptformError,
     ScenarioError,
     ShapeMismatchError,
+    SizeLimitError,
 )
 from ..formation import PATHS, SHAPES, Formation, FormationLaw, law_from_name, path_from_dict
-from ..graphs import Topology, topology_from_dict
+from ..graphs import Topology, as_topology, topology_from_dict
 
 __all__ = ["Scenario", "load_scenario"]
 
@@ -77,7 +78,10 @@ class Scenario:
 
     Parameters
     ----------
-    topology : Topology
+    topology : Topology, networkx graph or (N, N) adjacency
+        Anything :func:`optform.graphs.as_topology` takes (a networkx ``Graph`` or
+        ``DiGraph``, a dense or ``scipy.sparse`` adjacency matrix); kept as a
+        :class:`~optform.graphs.Topology`.
     formation : Formation or array_like
         Desired formation (an array is taken as stationary offsets).
     initial : (N,) or (N, d) array_like
@@ -120,9 +124,9 @@ class Scenario:
     engine: str = "auto"
 
     def __post_init__(self):
-        if not isinstance(self.topology, Topology):
-            raise InvalidParameterError(
-                f"topology={describe(self.topology)} is invalid: expected an optform Topology")
+        # a networkx graph or an adjacency matrix (dense or scipy.sparse) is accepted
+        # wherever a topology is (optform.graphs.as_topology: the one coercion)
+        object.__setattr__(self, "topology", as_topology(self.topology))
         n = self.topology.n
         form = self.formation if isinstance(self.formation, Formation) else Formation(
             self.formation)
@@ -148,6 +152,8 @@ class Scenario:
             if value is not None and not isinstance(value, dict):
                 raise InvalidParameterError(
                     f"{key}={describe(value)} is invalid: expected a dict (a table) or None")
+        if self.assignment is not None:  # its keys are assign()'s, checked before any run
+            _check_assignment(self.assignment, where=None)
         if not isinstance(self.communication, CommunicationModel):
             raise InvalidParameterError(
                 f"communication={describe(self.communication)} is invalid: expected a "
@@ -174,6 +180,7 @@ class Scenario:
                 f"topology {self.topology.name!r} is not connected (no directed spanning tree) "
                 "and no vehicle is pinned: the vehicles cannot agree on a formation")
         self.communication.validate(n)
+        _check_degenerate_fleet(self)
 
     # ------------------------------------------------------------------ derived
     @property
@@ -231,21 +238,46 @@ class Scenario:
         }
 
     @classmethod
-    def from_dict(cls, spec: dict, *, source: str = "scenario") -> Scenario:
+    def from_dict(cls, spec: dict, *, source: str = "scenario",
+                  allow_large: bool = False) -> Scenario:
         """Build from a dictionary with the layout of the TOML files (module docstring).
+
+        ``allow_large`` lifts the size limits of the topology
+        (:data:`optform._limits.VEHICLE_LIMIT`).
 
         Raises
         ------
         ScenarioError
             Any invalid key or value; the message starts with ``source`` (the file)
             and names the key.
+        SizeLimitError
+            A topology above the size limits (unless ``allow_large``), before it is built.
         """
         try:
-            return _from_dict(spec)
+            return _from_dict(spec, allow_large)
+        except SizeLimitError as exc:
+            text = str(exc)
+            raise exc.reworded(text if text.startswith(f"{source}: ") else f"{source}: {text}") \
+                from None
         except OptformError as exc:
             text = str(exc)
             raise ScenarioError(text if text.startswith(f"{source}: ") else f"{source}: {text}") \
                 from exc
+
+
+def _check_degenerate_fleet(sc: Scenario) -> None:
+    """One unpinned vehicle has ``M = 0``: nothing couples it to anything, so the closed
+    loop is ``x' = x_f'`` (continuous and sampled communication simulate that exactly).
+    A self-triggered rule has nothing to trigger on (its thresholds divide by ``M``):
+    refused with a clear error rather than a run of meaningless events."""
+    from ..comm import TriggerRule
+
+    if sc.n == 1 and not np.any(sc.pinning > 0) and isinstance(sc.communication, TriggerRule):
+        raise InvalidParameterError(
+            f"communication={type(sc.communication).__name__} is invalid for one unpinned "
+            "vehicle: with no neighbour and no pinning M = 0 and a self-triggered rule has "
+            "nothing to trigger on; expected pinning > 0, more vehicles, or continuous or "
+            "periodic communication")
 
 
 def _path_kind(path) -> str:
@@ -284,7 +316,11 @@ def _formation(f: Table, n: int) -> Formation:
     return Formation(offsets, path)
 
 
+_INITIAL_KEYS = {"positions", "random"}
+
+
 def _initial(init: Table, n: int, dim: int, rng):
+    Table(init.data, init.where, _INITIAL_KEYS)  # an unknown key is refused, not ignored
     if "positions" in init and "random" in init:
         raise ScenarioError("initial gives both positions and random: expected one of them")
     if "positions" in init:
@@ -295,20 +331,31 @@ def _initial(init: Table, n: int, dim: int, rng):
         if not high > low:
             raise ScenarioError(
                 f"initial.random has low={low!r} and high={high!r}: expected low < high")
+        if not np.isfinite(high - low):
+            raise ScenarioError(
+                f"initial.random has low={low!r} and high={high!r}: the width high - low "
+                "overflows float64: expected a range narrower than 1.8e308")
         return rng.uniform(low, high, size=(n, dim))
     raise ScenarioError("initial needs positions or random")
+
+
+def _check_assignment(spec, where: str | None):
+    """The assignment options, checked against :func:`optform.assignment.assign` (its
+    keyword arguments, each of its type): ``ScenarioError`` naming ``where.key`` for a
+    table, ``InvalidParameterError`` for the Python argument."""
+    from .._registry import check_parameters
+    from ..assignment import assign
+
+    check_parameters(assign, dict(spec), where=where if where is not None else None,
+                     what="optform.assignment.assign", exclude={"positions", "slots"})
 
 
 def _assignment(spec):
     """The ``[assignment]`` table, checked against :func:`optform.assignment.assign`."""
     if spec is None:
         return None
-    from .._registry import check_parameters
-    from ..assignment import assign
-
     Table(spec, "assignment")
-    check_parameters(assign, dict(spec), where="assignment",
-                     what="optform.assignment.assign", exclude={"positions", "slots"})
+    _check_assignment(spec, where="assignment")
     return dict(spec)
 
 
@@ -323,14 +370,15 @@ def _vehicles(spec):
     return dict(spec)
 
 
-def _from_dict(spec) -> Scenario:
+def _from_dict(spec, allow_large: bool = False) -> Scenario:
     top = Table(spec, "", _TOP_KEYS)
     for key in ("topology", "formation"):
         if key not in top:
             raise ScenarioError(f"the [{key}] table is missing")
     seed = top.seed("seed", None)
     rng = make_rng(seed)
-    topo = topology_from_dict(top.get("topology"), where="topology", seed=seed)
+    topo = topology_from_dict(top.get("topology"), where="topology", seed=seed,
+                              allow_large=allow_large)
     n = topo.n
     f = top.table("formation")
     formation = _formation(f, n)
@@ -349,15 +397,26 @@ def _from_dict(spec) -> Scenario:
         engine=top.choice("engine", ENGINES, "auto"))
 
 
-def load_scenario(path) -> Scenario:
+def load_scenario(path, *, allow_large: bool = False) -> Scenario:
     """Read a TOML scenario file (see the module docstring for the layout).
+
+    Parameters
+    ----------
+    path : str or path-like
+        A regular file (a folder, a FIFO or a device is refused before it is opened) of
+        at most :data:`optform._limits.INPUT_BYTES_LIMIT` bytes.
+    allow_large : bool
+        Read a larger file, and build a topology above the size limits.
 
     Raises
     ------
     ScenarioError
-        For a missing file, a folder, a file that is not UTF-8 text or not TOML,
-        unknown keys or invalid values; the message names the file and the key.
+        For a missing file, a file that is not a regular file, not UTF-8 text or not
+        TOML (with the line and column), nested too deeply, unknown keys or invalid
+        values; the message names the file and the key.
+    SizeLimitError
+        A file or a topology above the size limits (unless ``allow_large``).
     """
     p = Path(path)
-    spec = read_toml(p)
-    return Scenario.from_dict(spec, source=str(path))
+    spec = read_toml(p, "scenario file", allow_large=allow_large)
+    return Scenario.from_dict(spec, source=str(path), allow_large=allow_large)

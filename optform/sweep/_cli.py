@@ -62,21 +62,36 @@ def _print(info: dict, as_json: bool, stream=None):
         print(f"{k.ljust(width)}  {v}", file=stream)
 
 
+def _output(name: str, value, root: Path, allow_outside: bool) -> Path:
+    """``--db`` / ``--csv``: a relative path is taken inside ``--out``; the resolved path
+    must lie inside ``--out`` (symbolic links and ``..`` resolved) unless
+    ``--allow-outside`` is given."""
+    if allow_outside:
+        return Path(value)
+    try:
+        return check_inside(name, value, root)
+    except InvalidParameterError as exc:
+        raise InvalidParameterError(
+            f"--{exc}; pass --allow-outside to write it there anyway") from None
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the sweep; print a summary table (or JSON with --json). Returns the exit
     status (:data:`EXIT_STATUS`); user errors raise :mod:`optform.errors` exceptions."""
-    design = load_design(args.file)
+    design = load_design(args.file, allow_large=bool(getattr(args, "allow_large", False)))
+    out = getattr(args, "out", None)
+    root = Path(out) if out else DEFAULT_OUT
+    outside = bool(getattr(args, "allow_outside", False))
     if args.db is not None:
-        db = args.db
+        db = _output("db", args.db, root, outside)
     else:
-        out = getattr(args, "out", None)
-        root = Path(out) if out else DEFAULT_OUT
         db = check_inside("db", f"{design.name}.sqlite", root)
     if db.exists() and db.is_dir():
         raise InvalidParameterError(f"db={str(db)!r} is a folder: expected a database file")
+    csv_path = None if args.csv is None else _output("csv", args.csv, root, outside)
     _check_writable("db", db)
-    if args.csv is not None:
-        _check_writable("csv", args.csv)
+    if csv_path is not None:
+        _check_writable("csv", csv_path)
     executor = "dask" if args.scheduler else args.executor
     as_json = bool(getattr(args, "json", False))
     try:
@@ -93,11 +108,13 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"optform sweep: interrupted; the rows finished up to {FLUSH_SECONDS:g} s "
               f"before are stored in {db}, run again to resume", file=sys.stderr)
+        if as_json:
+            _print(_interrupted(design, db), True)
         return 130
     info = summary.to_dict()
-    if args.csv is not None:
+    if csv_path is not None:
         with ResultStore(db) as store:
-            info["csv"] = str(store.to_csv(args.csv, sweep=design.name))
+            info["csv"] = str(store.to_csv(csv_path, sweep=design.name))
     _print(info, as_json)
     if summary.complete:
         return 0
@@ -109,3 +126,19 @@ def run(args: argparse.Namespace) -> int:
     print(f"optform sweep: {design.name}: {', '.join(bad)} of {summary.total} cases "
           f"(stored ok: {summary.stored.get('ok', 0)})", file=sys.stderr)
     return 1
+
+
+def _interrupted(design, db: Path) -> dict:
+    """What an interrupted sweep leaves, for ``--json``: the design, the database, the
+    rows stored so far and how to resume."""
+    info = {"interrupted": "KeyboardInterrupt", "sweep": design.name, "db": str(db),
+            "exit_code": 130, "resume": "run the same command again: stored cases are "
+            "skipped"}
+    try:
+        with ResultStore(db) as store:
+            counts = store.counts(design.name)
+        info["stored"] = counts
+        info["total"] = design.count()
+    except Exception as exc:  # noqa: BLE001 - the document is written whatever happens
+        info["stored"] = f"unknown ({type(exc).__name__})"
+    return info

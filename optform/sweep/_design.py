@@ -61,6 +61,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import json_default, read_toml, to_plain
+from .._limits import INPUT_BYTES_LIMIT
 from .._limits import DEFAULT_CASE_TIMEOUT, DEFAULT_MAX_CASES  # defined where the CLI reads them
 from .._validation import (
     check_bool,
@@ -80,8 +81,9 @@ _RANGE_KEYS = {"low", "high", "num", "log", "integer"}
 _SWEEP_KEYS = {"name", "method", "samples", "rng", "seeds", "save_results", "base",
                "case_timeout"}
 
-#: A design or base scenario file larger than this is refused before it is read (bytes).
-MAX_FILE_BYTES = 16 * 2**20
+#: A design or base scenario file larger than this is refused before it is read (bytes;
+#: the one limit of every input file).
+MAX_FILE_BYTES = INPUT_BYTES_LIMIT
 
 
 def check_max_cases(value) -> int:
@@ -762,6 +764,8 @@ class Design:
 def _read_base_file(value, root: Path | None, source: str) -> dict:
     """``sweep.base = FILE``: a ``.toml`` scenario file, relative to the design's folder,
     read as a scenario (anything else is refused before its content is used)."""
+    from .._io import read_toml
+
     key = f"{source}: sweep.base={describe(value)}"
     if not isinstance(value, str) or not value:
         raise ScenarioError(f"{key} is invalid: expected the path of a .toml scenario file")
@@ -769,23 +773,11 @@ def _read_base_file(value, root: Path | None, source: str) -> dict:
     p = (root / p) if (root is not None and not p.is_absolute()) else p
     if p.suffix.lower() != ".toml":
         raise ScenarioError(f"{key} is invalid: expected a .toml scenario file")
-    if not p.is_file():
-        raise ScenarioError(f"{key} is not a file: expected a .toml scenario file")
-    size = p.stat().st_size
-    if size > MAX_FILE_BYTES:
-        raise ScenarioError(f"{key} has {size} bytes: expected a scenario file of at most "
-                            f"{MAX_FILE_BYTES} bytes")
-    try:
-        text = p.read_bytes().decode("utf-8")
-        base = tomllib.loads(text)
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{key} is not UTF-8 text ({exc.reason} at byte {exc.start}): "
-                            "expected a TOML scenario file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{key} is not valid TOML ({exc}): expected a TOML scenario "
-                            "file") from None
-    except OSError as exc:
-        raise ScenarioError(f"{key} cannot be read ({exc})") from None
+
+    def error(text):
+        return ScenarioError(f"{key}: {text}")
+
+    base = read_toml(p, "scenario file", error)
     from ..sim import Scenario
 
     try:
@@ -796,24 +788,26 @@ def _read_base_file(value, root: Path | None, source: str) -> dict:
     return base
 
 
-def load_design(path) -> Design:
+def load_design(path, *, allow_large: bool = False) -> Design:
     """Read a TOML design file (layout in the module docstring).
+
+    Parameters
+    ----------
+    path : str or path-like
+        A regular file of at most :data:`optform._limits.INPUT_BYTES_LIMIT` bytes (a
+        folder, a FIFO or a device is refused before it is opened).
+    allow_large : bool
+        Read it even above the size limit.
 
     Raises
     ------
     ScenarioError
-        Missing file, file that is not UTF-8 TOML, unknown keys, values of the wrong
-        type, or unknown parameters (each named, with the file).
+        Missing file, file that is not a regular file or not UTF-8 TOML, nested too
+        deeply, unknown keys, values of the wrong type, or unknown parameters (each
+        named, with the file and, for TOML syntax, the line and column).
+    SizeLimitError
+        A file above the size limit (unless ``allow_large``).
     """
     p = Path(path)
-    if p.is_file():
-        if p.stat().st_size > MAX_FILE_BYTES:
-            raise ScenarioError(f"{p.name} has {p.stat().st_size} bytes: expected a design "
-                                f"file of at most {MAX_FILE_BYTES} bytes")
-        try:
-            p.read_bytes().decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise ScenarioError(f"{p.name} is not UTF-8 text ({exc.reason} at byte "
-                                f"{exc.start}): expected a TOML design file") from None
-    spec = read_toml(p)
+    spec = read_toml(p, "design file", allow_large=allow_large)
     return Design.from_dict(spec, root=p.parent, source=p.name)

@@ -156,9 +156,14 @@ class Serial:
     @classmethod
     def from_options(cls, *, workers=None, scheduler=None, timeout: float = 10.0,
                      isolate: bool | None = None) -> Serial:
-        """The executor of ``executor="serial"`` (``workers``, ``scheduler`` and ``timeout``
-        do not apply: a scheduler is refused, the others are ignored)."""
+        """The executor of ``executor="serial"`` (``workers`` and ``scheduler`` do not
+        apply and are refused; ``timeout``, the dask scheduler's, is not used)."""
         _no_scheduler(scheduler, cls.name)
+        if workers is not None:
+            raise InvalidParameterError(
+                f"workers={describe(workers)} is invalid for the serial executor, which runs "
+                "one case at a time: expected executor='processes' or 'dask' (command line: "
+                "--executor processes) to run cases in parallel")
         return cls(isolate=bool(isolate))
 
     @property
@@ -612,6 +617,8 @@ def executor_from_name(name, *, workers=None, scheduler=None, timeout: float = 1
         cls = EXECUTORS.get(name)
     except UnknownNameError as exc:
         raise UnknownNameError(f"{exc}, or an executor object") from None
+    if workers is not None:
+        check_int("workers", workers, minimum=1)
     if isolate is not None:
         check_bool("isolate", isolate)
     return cls.from_options(workers=workers, scheduler=scheduler, timeout=timeout,

@@ -43,6 +43,7 @@ import json
 import os
 import re
 import sqlite3
+import stat
 import time
 from pathlib import Path
 
@@ -227,15 +228,31 @@ class ResultStore:
         return _G()
 
     def _check_header(self):
-        if not self.path.exists():
+        """Refuse, before SQLite opens it, a path that is not a regular file (a FIFO would
+        block, a device never end) and a file that does not start with SQLite's header
+        (the message never quotes the file's bytes)."""
+        if not os.path.lexists(self.path):
             return
+        from .._io import check_regular
+
+        def error(text):
+            return SweepDatabaseError(text.replace("database file ", "db=", 1) +
+                                      " (nothing was written)")
+
+        check_regular(self.path, "database file", error)
         try:
-            with self.path.open("rb") as fh:
-                head = fh.read(len(_HEADER))
+            fd = os.open(self.path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+            try:
+                if not stat.S_ISREG(os.fstat(fd).st_mode):
+                    raise error(f"database file {str(self.path)!r} is not a regular file")
+                head = os.read(fd, len(_HEADER))
+            finally:
+                os.close(fd)
         except OSError as exc:
             raise self._error("cannot be read", exc) from None
         if head and head != _HEADER:
-            raise self._error(f"is not an SQLite database (it starts with {head[:16]!r})")
+            raise self._error("is not an SQLite database (its first bytes are not SQLite's "
+                              "header)")
 
     def _objects(self) -> list[tuple]:
         return self._conn.execute(

@@ -121,7 +121,7 @@ def test_console_script_exit_codes(tmp_path):
     assert rc("--version")[0] == 0
     assert rc("study", "--nope")[0] == 2
     code, err = rc("run", "missing.toml")
-    assert code == 2 and _error_line(err, "run").endswith("does not exist or is not a file")
+    assert code == 2 and _error_line(err, "run").endswith("'missing.toml' does not exist")
 
 
 # ------------------------------------------------------------------ malformed inputs

@@ -179,13 +179,13 @@ def _write(tmp_path, name, data):
      "directed='false'"),
     ("n.json", '{"n": 3.5, "edges": [[0, 1]]}', "n=3.5"),
     ("pairs.json", '{"n": 4, "edges": [[0, 1, 2, 3], [1, 2, 3, 0]]}', "edges[0]=[0, 1, 2, 3]"),
-    ("nan.json", '{"n": 4, "edges": [[0, NaN]]}', "edges[0]"),
+    ("nan.json", '{"n": 4, "edges": [[0, NaN]]}', "bare constant NaN, which is not JSON"),
     ("ragged.csv", "0,1\n1\n", "line 2 has 1 entries but line 1 has 2"),
-    ("text.csv", "0,1\n1,x\n", "line 2, column 2: 'x' is not a number"),
+    ("text.csv", "0,1\n1,x\n", "line 2, column 3 (entry 2): not a number"),
     ("empty.csv", "# nothing\n", "the file is empty"),
     ("bin.csv", b"\x00\xff\xfe", "not a text file"),
     ("square.csv", "0 1 0\n1 0 1\n", "has shape (2, 3)"),
-    ("bin.npy", b"\x00\xff\xfe\x89PNG", "no .npy header"),
+    ("bin.npy", b"\x00\xff\xfe\x89PNG", "not a numpy .npy file"),
 ])
 def test_malformed_files_name_the_file(tmp_path, name, data, names):
     p = _write(tmp_path, name, data)
@@ -198,11 +198,13 @@ def test_malformed_files_name_the_file(tmp_path, name, data, names):
 def test_npy_files_refuse_pickles_and_archives(tmp_path):
     obj = tmp_path / "obj.npy"
     np.save(obj, np.array([{"a": 1}], dtype=object), allow_pickle=True)
-    with pytest.raises(GraphError, match="not a numpy .npy array"):
+    with pytest.raises(GraphError, match=r"obj.npy: the array has dtype \|O: expected real "
+                       "numbers"):  # refused from the header: the pickle is never loaded
         load_topology(obj)
     ragged = tmp_path / "vec.npy"
     np.save(ragged, np.arange(3.0))
-    with pytest.raises(ShapeMismatchError, match=r"vec.npy: adjacency .* has shape \(3,\)"):
+    with pytest.raises(GraphError, match=r"vec.npy: the array has shape \(3,\): expected a "
+                       r"square \(N, N\)"):
         load_topology(ragged)
 
 

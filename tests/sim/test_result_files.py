@@ -122,7 +122,7 @@ CASES = [
     ("not-json", _raw("json", b"t = 1\npositions = [0, 1]\n"), r"not valid JSON"),
     ("binary-json", _raw("json", bytes(range(256)) * 4), r"not a text file"),
     ("json-list", _raw("json", b"[1, 2, 3]"), r"holds a JSON list"),
-    ("json-is-folder", _dir_instead, r"is a directory"),
+    ("json-is-folder", _dir_instead, r"is a folder"),
     ("bare-nan", _data(lambda d: d["stats"].__setitem__("final_error", float("nan"))),
      r"bare constant NaN"),
     # -- the header
@@ -193,7 +193,7 @@ CASES = [
     ("garbage-npz", _raw("npz", b"PK\x03\x04" + bytes(200)), r"run\.npz: cannot be read"),
     ("pickled-npz", _npz(lambda a: _set(a, "t", np.array([{"x": 1}], dtype=object)),
                          manifest=False),
-     r"run\.npz: cannot be read"),
+     r"run\.npz: (cannot be read|array 't' is \|O)"),
     # -- arrays cut or edited
     ("t-truncated", _npz(lambda a: _cut(a, ["t"]), manifest=False),
      r"array 't' is <f8 of shape \[\d+\] but run\.json says"),

@@ -203,7 +203,8 @@ def test_bad_values_are_refused_naming_the_file_and_the_key(tmp_path, text, name
 
 
 @pytest.mark.parametrize("data, match", [
-    (b"\x00\xff\xfe\x89PNG\r\n\x1a\n", r"is not a text file: byte 1 is not UTF-8"),
+    (b"\x00\xff\xfe\x89PNG\r\n\x1a\n", r"is not a text file: line 1, column 2 \(byte 1\) "
+                                      "is not UTF-8"),
     (b'name = "x\n[topology\n', r"is not valid TOML"),
     (b"", r"the \[topology\] table is missing"),
 ])

@@ -127,7 +127,8 @@ def test_malformed_design_structure(tmp_path, text, fragment):
 def test_a_binary_design_file(tmp_path):
     f = tmp_path / "design.toml"
     f.write_bytes(b"\xff\xfe\x00garbage\x9c")
-    with pytest.raises(ScenarioError, match=r"design.toml is not UTF-8 text"):
+    with pytest.raises(ScenarioError, match=r"design.toml is not a text file: line 1, column 1 "
+                       r"\(byte 0\) is not UTF-8"):
         load_design(f)
 
 
@@ -144,8 +145,8 @@ BAD_BASES = [
     ('"secret.txt"', b"password = hunter2\n", "secret.txt", "expected a .toml scenario file"),
     ('"sc.json"', b'{"horizon": 1}', "sc.json", "expected a .toml scenario file"),
     ('"/etc/passwd"', None, "sc.toml", "expected a .toml scenario file"),
-    ('"missing.toml"', None, "sc.toml", "is not a file"),
-    ('"sc.toml"', b"\xff\xfe\x00\x01binary", "sc.toml", "is not UTF-8 text"),
+    ('"missing.toml"', None, "sc.toml", "does not exist"),
+    ('"sc.toml"', b"\xff\xfe\x00\x01binary", "sc.toml", "is not a text file"),
     ('"sc.toml"', b"this is [not toml", "sc.toml", "is not valid TOML"),
     ('"sc.toml"', b'[project]\nname = "optform"\n', "sc.toml",
      "is not a valid scenario file: ScenarioError: sc.toml: project is not a known key"),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import csv
 import json
 import textwrap
@@ -40,9 +41,13 @@ DESIGN = textwrap.dedent("""
 
 
 def _parse(argv, out=None, as_json=False):
+    """The sweep command's arguments; ``--out`` (added by the top-level CLI) defaults to
+    the folder of ``--db``, since every output must lie inside ``--out``."""
     p = argparse.ArgumentParser()
     cli.configure(p)
     args = p.parse_args(argv)
+    if out is None and args.db is not None:
+        out = Path(args.db).parent
     args.json, args.out = as_json, out  # added by the top-level CLI
     return args
 
