@@ -15,7 +15,8 @@ from .errors import InvalidParameterError, ScenarioError
 
 __all__ = ["to_plain", "json_default", "json_ready", "restore_nonfinite", "NONFINITE",
            "read_toml", "read_text", "read_json", "read_bytes", "check_regular", "parse_toml",
-           "parse_json", "check_structure", "decode_text", "line_column", "output_path"]
+           "parse_json", "check_structure", "decode_text", "line_column", "with_position",
+           "output_path"]
 
 #: how JSON (RFC 8259, which has no NaN or infinity) carries non-finite floats: the
 #: convention of every ``--json`` output and of every saved result (``float()`` reads
@@ -369,6 +370,78 @@ def parse_json(text: str, source: str, error=ScenarioError):
                     "(non-finite numbers are the strings 'nan', 'inf', '-inf')") from None
     except RecursionError:  # pragma: no cover - check_structure bounds the depth
         raise error(f"{source} is nested too deeply") from None
+
+
+_KEY_PATH = re.compile(r"([A-Za-z_][A-Za-z0-9_-]*(?:\.[A-Za-z_][A-Za-z0-9_-]*)*)(?=[=\[ :]|$)")
+
+
+def _toml_key(skeleton: str, target: list[str]) -> tuple[int, int] | None:
+    """Line and column of the key ``target`` (its parts) in TOML text whose strings and
+    comments are blanked: a ``key = value`` line under its table header, a dotted key,
+    a key of an inline table on that line, or the table's header itself."""
+    table: list[str] = []
+    for k, line in enumerate(skeleton.split("\n"), 1):
+        body = line.strip()
+        indent = len(line) - len(line.lstrip()) + 1
+        if body.startswith("["):
+            inner = body.strip("[]").strip()
+            table = [part.strip() for part in inner.split(".")]
+            if table == target:
+                return k, indent
+            continue
+        if "=" not in body:
+            continue
+        key, _, value = body.partition("=")
+        full = table + [part.strip() for part in key.split(".")]
+        if full == target:
+            return k, indent
+        if len(full) < len(target) and target[:len(full)] == full:
+            col = len(line) - len(value)  # inside the inline table of this line
+            for part in target[len(full):]:
+                m = re.search(r"(?<![\w-])" + re.escape(part) + r"\s*=", line[col:])
+                if m is None:
+                    return k, indent
+                col += m.start()
+            return k, col + 1
+    return None
+
+
+def _json_key(skeleton_text: str, target: list[str]) -> tuple[int, int] | None:
+    """Line and column of the key ``target`` in JSON text: each part searched as
+    ``"part":`` after the previous one."""
+    at = 0
+    for part in target:
+        m = re.compile(r'"' + re.escape(part) + r'"\s*:').search(skeleton_text, at)
+        if m is None:
+            return None
+        at = m.start()
+    return line_column(skeleton_text, at)
+
+
+def with_position(message: str, source: str, text: str, document, syntax: str) -> str:
+    """``message`` (``"<source>: key.path=... is invalid"``) with the line and column of
+    its key in ``text`` after the source, when the message starts with a key path of
+    ``document`` that can be found: ``"<source>: line 7, column 1: key.path=..."``. Other
+    messages are returned unchanged."""
+    head = f"{source}: "
+    if not message.startswith(head) or not isinstance(document, dict):
+        return message
+    rest = message[len(head):]
+    if rest.startswith("line "):
+        return message
+    m = _KEY_PATH.match(rest)
+    if m is None:
+        return message
+    target = m.group(1).split(".")
+    if target[0] not in document:
+        return message
+    if syntax == "TOML":
+        pos = _toml_key(_TOML_BLANKS.sub(_blank, text), target)
+    else:
+        pos = _json_key(text, target)
+    if pos is None:
+        return message
+    return f"{head}line {pos[0]}, column {pos[1]}: {rest}"
 
 
 def read_toml(path, what: str = "file", error=ScenarioError, *,

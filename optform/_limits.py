@@ -22,10 +22,11 @@ DEFAULT_CASE_TIMEOUT = 600.0
 #: Bytes an input file may have (scenario, design and topology files: TOML, JSON, CSV,
 #: the data of an ``.npy``; the JSON of a saved result): larger files are refused with
 #: :class:`~optform.errors.SizeLimitError` before they are read (override
-#: ``allow_large=True`` / ``--allow-large``). 64 MiB is a dense CSV adjacency of about
-#: 5700 vehicles, an ``.npy`` one of 2900, and about 30 times the largest scenario of the
-#: paper's studies.
-INPUT_BYTES_LIMIT = 64 * 2**20
+#: ``allow_large=True`` / ``--allow-large``). 16 MiB is a dense CSV adjacency of about
+#: 2900 vehicles, an ``.npy`` one of 1400 (float64), a JSON edge list of a million
+#: edges, and several seconds of Python's TOML parser; larger graphs are given as
+#: generators (``name = "ring"``, ``n = ...``) or through the Python API.
+INPUT_BYTES_LIMIT = 16 * 2**20
 
 #: Levels of nesting (arrays and tables, ``[`` and ``{``) a TOML or JSON input may have:
 #: deeper documents are refused with the line and column of the first bracket too deep,

@@ -103,13 +103,15 @@ def _refuse_unused(args) -> None:
             given.append("--executor/--workers")
         if given:
             raise InvalidParameterError(
-                f"{', '.join(given)} apply to a rule's certificate (--rule), not to --schedule "
-                f"{args.schedule}: expected them without --schedule")
+                f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} to a rule's "
+                f"certificate (--rule), not to --schedule {args.schedule}: expected "
+                f"{'it' if len(given) == 1 else 'them'} without --schedule")
         if args.max_tau:
             unused = [flag for flag, used in (
                 ("--tau-max", args.tau_max is not None), ("--tau-min", args.tau_min is not None),
                 ("--no-search", not args.search)) if used]
             if unused:
                 raise InvalidParameterError(
-                    f"{', '.join(unused)} do not apply to --max-tau, which finds the largest "
-                    "certified tau_max by bisection: expected them without --max-tau")
+                    f"{', '.join(unused)} {'does' if len(unused) == 1 else 'do'} not apply to "
+                    "--max-tau, which finds the largest certified tau_max by bisection: "
+                    f"expected {'it' if len(unused) == 1 else 'them'} without --max-tau")

@@ -187,6 +187,16 @@ def run(args: argparse.Namespace) -> int:
             f"--offsets={','.join(f'{v:g}' for v in args.offsets)} is given without --periods: "
             "expected --periods (the individual surfacing periods the offsets belong to)")
     if args.sweep_n is not None:
+        unused = [flag for flag, given in (
+            ("--check", args.check), ("--periods", args.periods is not None),
+            ("--formation", args.formation is not None),
+            ("--law", args.law != "displacement")) if given]
+        if unused:
+            raise InvalidParameterError(
+                f"{', '.join(unused)} {'does' if len(unused) == 1 else 'do'} not apply to "
+                "--sweep-n, which computes lambda_2 and "
+                "tau* of the displacement law over N for --families: expected "
+                f"{'it' if len(unused) == 1 else 'them'} without --sweep-n")
         return _sweep(args)
     g = load_topology(args.topology, args.n, args.seed, allow_large=args.allow_large)
     if args.plot:  # a name that cannot be a file name is refused before any work

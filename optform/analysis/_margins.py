@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._results import ResultRecord
-from .._validation import check_choice, check_positive
+from .._validation import check_bool, check_choice, check_positive
 from ..graphs import SPARSE_THRESHOLD, algebraic_connectivity, sparse_bottom_pair
 from ._closed_loop import ClosedLoop, closed_loop
 
@@ -341,6 +341,7 @@ def margins(topology, gain=1.0, pinning=None, law="displacement", formation=None
     """
     gain = check_positive("gain", gain)
     check_choice("method", method, ("auto", "dense", "sparse"))
+    check_bool("check", check)
     loop = closed_loop(topology, law, formation, pinning)
     topology = loop.topology
     closed = _eigen_guard(loop, method, allow_large)

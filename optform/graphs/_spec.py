@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import check_regular, read_json, read_text
+from .._io import check_regular, parse_json, read_text, with_position
 from .._registry import check_parameters, parameters_of
 from .._validation import Table, as_float_array, as_index_pairs
 from ..errors import GraphError, OptformError, ScenarioError
@@ -293,11 +293,16 @@ def load_topology(path, *, allow_large: bool = False) -> Topology:
     suffix = p.suffix.lower()
     try:
         if suffix == ".json":
-            data = read_json(p, "topology file", GraphError, allow_large=allow_large)
+            text = read_text(p, "topology file", GraphError, allow_large=allow_large)
+            data = parse_json(text, str(p), GraphError)
             if not isinstance(data, dict):
                 raise GraphError(f"{p}: expected a JSON object with n and edges (or adjacency), "
                                  f"got a JSON {type(data).__name__}")
-            return topology_from_dict(data, where="", name=p.stem, allow_large=allow_large)
+            try:
+                return topology_from_dict(data, where="", name=p.stem, allow_large=allow_large)
+            except OptformError as exc:  # the line and column of the key it names
+                raise exc.reworded(with_position(f"{p}: {exc}", str(p), text, data, "JSON")) \
+                    from None
         if suffix == ".npy":
             return Topology.from_adjacency(_npy_matrix(p, allow_large), name=p.stem)
         return Topology.from_adjacency(_csv_matrix(p, allow_large), name=p.stem)

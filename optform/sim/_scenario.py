@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import read_toml
+from .._io import parse_toml, read_text, with_position
 from .._validation import (
     Table,
     as_float_array,
@@ -418,5 +418,9 @@ def load_scenario(path, *, allow_large: bool = False) -> Scenario:
         A file or a topology above the size limits (unless ``allow_large``).
     """
     p = Path(path)
-    spec = read_toml(p, "scenario file", allow_large=allow_large)
-    return Scenario.from_dict(spec, source=str(path), allow_large=allow_large)
+    text = read_text(p, "scenario file", allow_large=allow_large)
+    spec = parse_toml(text, str(path))
+    try:
+        return Scenario.from_dict(spec, source=str(path), allow_large=allow_large)
+    except OptformError as exc:  # the line and column of the key the message names
+        raise exc.reworded(with_position(str(exc), str(path), text, spec, "TOML")) from None

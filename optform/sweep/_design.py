@@ -808,6 +808,12 @@ def load_design(path, *, allow_large: bool = False) -> Design:
     SizeLimitError
         A file above the size limit (unless ``allow_large``).
     """
+    from .._io import parse_toml, read_text, with_position
+
     p = Path(path)
-    spec = read_toml(p, "design file", allow_large=allow_large)
-    return Design.from_dict(spec, root=p.parent, source=p.name)
+    text = read_text(p, "design file", allow_large=allow_large)
+    spec = parse_toml(text, str(p))
+    try:
+        return Design.from_dict(spec, root=p.parent, source=p.name)
+    except OptformError as exc:  # the line and column of the key the message names
+        raise exc.reworded(with_position(str(exc), p.name, text, spec, "TOML")) from None

@@ -159,7 +159,7 @@ class Serial:
         """The executor of ``executor="serial"`` (``workers`` and ``scheduler`` do not
         apply and are refused; ``timeout``, the dask scheduler's, is not used)."""
         _no_scheduler(scheduler, cls.name)
-        if workers is not None:
+        if workers is not None and workers != 1:
             raise InvalidParameterError(
                 f"workers={describe(workers)} is invalid for the serial executor, which runs "
                 "one case at a time: expected executor='processes' or 'dask' (command line: "

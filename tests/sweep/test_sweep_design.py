@@ -257,7 +257,8 @@ def test_bad_design_files(tmp_path):
     with pytest.raises(ScenarioError, match="sweeps is not a known key"):
         load_design(bad)
     bad.write_text("[sweep]\nbase = 'nope.toml'\n")
-    with pytest.raises(ScenarioError, match="sweep.base='nope.toml' is not a file"):
+    with pytest.raises(ScenarioError, match="sweep.base='nope.toml': scenario file .* does not "
+                       "exist"):
         load_design(bad)
 
 

@@ -268,10 +268,20 @@ def test_executor_names_resolve_through_the_registry(name):
     from optform.sweep import EXECUTORS
 
     assert registries()["executor"] is EXECUTORS
-    ex = executor_from_name(name, workers=2)
+    ex = executor_from_name(name, workers=1 if name == "serial" else 2)
     assert type(ex) is EXECUTORS.get(name) and ex.name == name
     assert EXECUTORS.name_of(ex) == name
     assert executor_from_name(ex) is ex  # an executor object passes through
+
+
+def test_workers_are_a_positive_count_and_the_serial_executor_takes_one():
+    # issue 23: workers=0 and workers=7 with the serial executor were accepted and ignored
+    for bad in (0, -1, 2.5, True, "2"):
+        with pytest.raises(InvalidParameterError, match="workers="):
+            executor_from_name("processes", workers=bad)
+    with pytest.raises(InvalidParameterError, match="workers=7 is invalid for the serial"):
+        executor_from_name("serial", workers=7)
+    assert executor_from_name("serial", workers=1).n_workers == 1
 
 
 def test_executor_options_that_contradict_the_executor():
