@@ -38,6 +38,21 @@ EXECUTORS = ("serial", "processes", "dask")
 #: eigen-solvers of ``optform margins --method``
 EIGEN_METHODS = ("auto", "dense", "sparse")
 
+#: folder of each command's outputs without ``--out`` (under ``./optform-out``); bench
+#: writes nothing without ``--out``
+DEFAULT_OUT_DIRS = {"demo": "demo", "run": "runs", "study": "studies", "margins": "margins",
+                    "certify": "certify", "sweep": "sweeps"}
+
+
+def default_out(command: str, out=None) -> Path | None:
+    """The folder a command writes into: ``--out``, else ``./optform-out/<its folder>``
+    (:data:`DEFAULT_OUT_DIRS`; None for a command that writes nothing without ``--out``)."""
+    if out is not None:
+        return Path(out)
+    sub = DEFAULT_OUT_DIRS.get(command)
+    return None if sub is None else Path("optform-out") / sub
+
+
 #: Exit codes of every command (also in ``optform --help`` and the README).
 EXIT_CODES = {
     0: "success",

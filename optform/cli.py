@@ -43,6 +43,7 @@ from ._cli_args import (
     bench_names,
     benchmarks_dir,
     checkout_root,
+    default_out,
 )
 
 __all__ = ["main", "build_parser", "exit_code_for", "study_names", "resolve_study",
@@ -209,7 +210,7 @@ def run_study(name: str, out_dir, quick: bool = False, **options) -> dict:
 
 
 def _default_out(args, sub: str) -> Path:
-    return Path(args.out) if args.out is not None else Path("optform-out") / sub
+    return default_out(args.command, args.out) or Path("optform-out") / sub
 
 
 def cmd_study(args) -> int:
@@ -521,7 +522,9 @@ def _message(exc: BaseException) -> str:
 
 def check_out_dir(out) -> None:
     """Refuse ``--out`` up front (before any computation) when it cannot be a folder we
-    write into: an existing file, or a path under a folder that is not writable.
+    write into: an existing file, a path under a folder that is not writable, or a
+    folder holding a symbolic link that leads outside it (a file written through it
+    would land outside ``--out``).
 
     Raises
     ------
@@ -532,6 +535,8 @@ def check_out_dir(out) -> None:
     if out is None:
         return
     p = Path(out)
+    if p.is_dir():
+        _refuse_escaping_links(p)
     if p.exists() and not p.is_dir():
         raise InvalidParameterError(f"--out={str(out)!r} is a file: expected a folder")
     parent = p
@@ -545,8 +550,24 @@ def check_out_dir(out) -> None:
             f"--out={str(out)!r} is not writable: no permission to write in {str(parent)!r}")
 
 
+def _refuse_escaping_links(folder: Path) -> None:
+    """Refuse a symbolic link inside ``folder`` (at any depth; linked folders are not
+    entered) whose target resolves outside it."""
+    from .errors import InvalidParameterError
+
+    root = folder.resolve()
+    for top, dirs, files in os.walk(folder):
+        for name in dirs + files:
+            entry = Path(top) / name
+            if entry.is_symlink() and not entry.resolve().is_relative_to(root):
+                raise InvalidParameterError(
+                    f"--out={str(folder)!r} holds a symbolic link {str(entry)!r} that leads "
+                    f"outside it, to {str(entry.resolve())!r}: a file written there would "
+                    "land outside --out; remove the link")
+
+
 def _run_command(args) -> int:
-    check_out_dir(getattr(args, "out", None))
+    check_out_dir(default_out(args.command, getattr(args, "out", None)))
     module, _, func = args.target.partition(":")
     rc = getattr(importlib.import_module(module), func)(args)
     return EXIT_OK if rc is None else int(rc)

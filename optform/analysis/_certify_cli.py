@@ -7,7 +7,7 @@ import argparse
 import math
 from pathlib import Path
 
-from .._cli_args import configure_certify
+from .._cli_args import configure_certify, default_out
 
 __all__ = ["configure", "run"]
 
@@ -33,8 +33,8 @@ def run(args: argparse.Namespace) -> int:
     _refuse_unused(args)
     topo = load_topology(args.topology, 4 if args.n is None else args.n, args.seed,
                          allow_large=allow_large)
-    out = Path(args.out) if getattr(args, "out", None) is not None else (
-        Path("optform-out") / "certify")
+    out = default_out("certify", getattr(args, "out", None))
+    _check_outputs(out, topo, args)
     as_json = getattr(args, "json", False)
     if args.schedule is not None:
         pinning = 1.0 if args.pinning is None else args.pinning
@@ -115,3 +115,16 @@ def _refuse_unused(args) -> None:
                     f"{', '.join(unused)} {'does' if len(unused) == 1 else 'do'} not apply to "
                     "--max-tau, which finds the largest certified tau_max by bisection: "
                     f"expected {'it' if len(unused) == 1 else 'them'} without --max-tau")
+
+
+def _check_outputs(out: Path, topo, args) -> None:
+    """The report (``.json``, ``.npz``) and the counterexample (``.toml``) that certify
+    writes, checked inside ``--out`` before any work (a name that is not a safe file
+    name, or a symbolic link planted under one of these names, is refused)."""
+    from .._io import output_path
+
+    if args.max_tau:
+        return  # prints only
+    label = f"certify_{topo.name}_{args.schedule if args.schedule is not None else args.rule}"
+    for name, suffix in ((label, ".json"), (label, ".npz"), (f"{label}_counterexample", ".toml")):
+        output_path(out, name, suffix)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._cli_args import MARGIN_FAMILIES, configure_margins
+from .._cli_args import MARGIN_FAMILIES, configure_margins, default_out
 from .._io import output_path
 from .._validation import as_float_array
 from ..errors import InvalidParameterError
@@ -75,7 +75,7 @@ def _pinning(text, n):
 
 
 def _out_dir(args) -> Path:
-    out = Path(args.out) if args.out is not None else Path("optform-out") / "margins"
+    out = default_out("margins", args.out)
     out.mkdir(parents=True, exist_ok=True)
     return out
 
@@ -165,7 +165,7 @@ def _sweep(args) -> int:
         a1.set_title("algebraic connectivity")
         a2.set_title("max common sampling period")
         fig.tight_layout()
-        path = _out_dir(args) / "margins_sweep.png"
+        path = output_path(_out_dir(args), "margins_sweep", ".png")
         fig.savefig(path, dpi=110)
         plt.close(fig)
         files["png"] = str(path)
@@ -200,7 +200,7 @@ def run(args: argparse.Namespace) -> int:
         return _sweep(args)
     g = load_topology(args.topology, args.n, args.seed, allow_large=args.allow_large)
     if args.plot:  # a name that cannot be a file name is refused before any work
-        output_path(Path("."), f"margins_{g.name}_{args.law}", ".png")
+        output_path(default_out("margins", args.out), f"margins_{g.name}_{args.law}", ".png")
     pinning = _pinning(args.pinning, g.n)
     formation = None if args.formation is None else np.asarray(args.formation)
     if args.check:

@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from .._cli_args import SWEEP_EXIT_STATUS as EXIT_STATUS
-from .._cli_args import configure_sweep
+from .._cli_args import configure_sweep, default_out
 from .._validation import check_inside
 from ..errors import InvalidParameterError
 from ._design import load_design
@@ -28,7 +28,7 @@ from ._store import ResultStore
 
 __all__ = ["configure", "run", "EXIT_STATUS"]
 
-DEFAULT_OUT = Path("optform-out") / "sweeps"
+DEFAULT_OUT = default_out("sweep")
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the arguments of ``optform sweep`` (defined in the light ``optform._cli_args``)."""

@@ -465,3 +465,42 @@ def test_an_interrupt_elsewhere_under_json_is_an_error_document(monkeypatch, cap
 
 def test_the_case_list_covers_the_issue():
     assert len(CASES) >= 33
+
+
+@pytest.mark.parametrize("command", ["run", "demo", "study", "margins", "certify", "sweep",
+                                     "bench"])
+def test_a_symbolic_link_in_out_that_leads_outside_is_refused_before_any_work(
+        command, tmp_path, monkeypatch, capsys):
+    """Every command writes inside --out: a link planted there (under any name, at any
+    depth) that leads outside is refused before anything runs, the target untouched."""
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "out"
+    (out / "deeper").mkdir(parents=True)
+    victim = _write(tmp_path, "victim.txt", "precious")
+    (out / "deeper" / "anything.png").symlink_to(victim)
+    scenario = _write(tmp_path, "s.toml", SCENARIO)
+    design = _write(tmp_path, "d.toml", DESIGN)
+    argv = {"run": ["run", str(scenario)], "demo": ["demo"], "study": ["study", "fig01"],
+            "margins": ["margins", "--sweep-n", "4", "--families", "ring"],
+            "certify": ["certify"], "sweep": ["sweep", str(design)],
+            "bench": ["bench", "margins"]}[command]
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "holds a symbolic link" in err and len(err.strip().splitlines()) == 1, err
+    assert victim.read_text() == "precious"
+    assert sorted(p.name for p in out.rglob("*")) == ["anything.png", "deeper"]
+
+
+def test_db_and_csv_are_taken_inside_out_and_allow_outside_lifts_it(tmp_path, monkeypatch,
+                                                                    capsys):
+    monkeypatch.chdir(tmp_path)
+    design = _write(tmp_path, "d.toml", DESIGN)
+    out = tmp_path / "out"
+    assert main(["sweep", str(design), "--out", str(out), "--db", "r.sqlite", "--csv",
+                 "sub/r.csv", "--quiet"]) == 0
+    assert (out / "r.sqlite").is_file() and (out / "sub" / "r.csv").is_file()
+    elsewhere = tmp_path / "elsewhere"
+    assert main(["sweep", str(design), "--out", str(out), "--db", str(elsewhere / "r.sqlite"),
+                 "--csv", str(elsewhere / "r.csv"), "--quiet", "--allow-outside"]) == 0
+    assert (elsewhere / "r.sqlite").is_file() and (elsewhere / "r.csv").is_file()
+    capsys.readouterr()

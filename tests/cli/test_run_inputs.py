@@ -114,5 +114,11 @@ def test_a_planted_symbolic_link_is_refused_before_the_run(tmp_path, capsys):
     victim.write_text("precious")
     os.symlink(victim, out / "tiny.json")
     assert main(["run", str(f), "--out", str(out), "--no-plot"]) == 2
-    assert "resolves outside the output folder" in _line(capsys.readouterr().err)
+    assert "holds a symbolic link" in _line(capsys.readouterr().err)  # any command, any name
     assert victim.read_text() == "precious" and not (out / "tiny.npz").exists()
+    # the name check behind it: a link under the very name the run writes
+    from optform._io import output_path
+    from optform.errors import InvalidParameterError
+
+    with pytest.raises(InvalidParameterError, match="resolves outside the output folder"):
+        output_path(out, "tiny", ".json")

@@ -165,7 +165,8 @@ def test_the_base_must_be_a_toml_scenario(tmp_path, value, content, name, fragme
     with pytest.raises(ScenarioError) as err:
         load_design(f)
     msg = str(err.value)
-    assert "design.toml: sweep.base=" in msg and value.strip('"') in msg and fragment in msg, msg
+    assert msg.startswith("design.toml: line 2, column 1: sweep.base="), msg  # where it is
+    assert value.strip('"') in msg and fragment in msg, msg
 
 
 def test_a_valid_base_file_is_read_as_a_scenario_and_only_that_is_stored(tmp_path):
