@@ -14,7 +14,8 @@ import numpy as np
 from .errors import InvalidParameterError, ScenarioError
 
 __all__ = ["to_plain", "json_default", "json_ready", "restore_nonfinite", "NONFINITE",
-           "read_toml", "read_text", "read_json", "read_bytes", "check_regular", "parse_toml",
+           "read_toml", "read_text", "read_json", "read_bytes", "check_regular", "open_regular",
+           "parse_toml",
            "parse_json", "check_structure", "decode_text", "line_column", "with_position",
            "output_path"]
 
@@ -151,6 +152,30 @@ def check_regular(path, what: str = "file", error=ScenarioError, *,
     return st
 
 
+def open_regular(path, what: str = "file", error=ScenarioError, *,
+                 label: str | None = None):
+    """``path`` opened for binary reading if it is a regular file (:func:`check_regular`
+    before opening; opened without blocking and checked again through the descriptor,
+    so a file swapped for a FIFO in between is refused, not waited on)."""
+    subject = _subject(path, what, label)
+    check_regular(path, what, error, label=label)
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        raise error(f"{subject} cannot be read: {exc.strerror or exc}") from None
+    try:
+        kind = _kind_of(os.fstat(fd).st_mode)
+        if kind is not None:
+            raise error(f"{subject} is {kind}: expected a regular file")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
 def read_bytes(path, what: str = "file", error=ScenarioError, *, allow_large: bool = False,
                limit: int | None = None, label: str | None = None) -> bytes:
     """The bytes of a regular file of at most ``limit`` bytes (default
@@ -179,31 +204,20 @@ def read_bytes(path, what: str = "file", error=ScenarioError, *, allow_large: bo
     check_limit("bytes", st.st_size, limit, "bytes", detail, allow_large,
                 limit_name="INPUT_BYTES_LIMIT", hint="pass allow_large=True (command line: "
                 "--allow-large) to read it anyway")
-    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
-    try:
-        fd = os.open(path, flags)
-    except OSError as exc:
-        raise error(f"{detail} cannot be read: {exc.strerror or exc}") from None
-    try:
-        kind = _kind_of(os.fstat(fd).st_mode)
-        if kind is not None:
-            raise error(f"{detail} is {kind}: expected a regular file")
-        if hasattr(os, "set_blocking"):
-            os.set_blocking(fd, True)
+    with open_regular(path, what, error, label=label) as fh:
         chunks, total, cap = [], 0, (limit if not allow_large else None)
-        while True:
-            chunk = os.read(fd, 1 << 20)
-            if not chunk:
-                break
-            chunks.append(chunk)
-            total += len(chunk)
-            if cap is not None and total > cap:
-                check_limit("bytes", total, cap, "bytes", detail + " (growing while read)",
-                            False, limit_name="INPUT_BYTES_LIMIT")
-    except OSError as exc:
-        raise error(f"{detail} cannot be read: {exc.strerror or exc}") from None
-    finally:
-        os.close(fd)
+        try:
+            while True:
+                chunk = fh.read(1 << 20)
+                if not chunk:
+                    break
+                chunks.append(chunk)
+                total += len(chunk)
+                if cap is not None and total > cap:
+                    check_limit("bytes", total, cap, "bytes", detail + " (growing while read)",
+                                False, limit_name="INPUT_BYTES_LIMIT")
+        except OSError as exc:
+            raise error(f"{detail} cannot be read: {exc.strerror or exc}") from None
     return b"".join(chunks)
 
 

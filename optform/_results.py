@@ -349,7 +349,7 @@ class _Reader:
         read: a file that declares a huge array is refused without allocating it."""
         if manifest is None:
             return {}
-        from ._io import check_regular
+        from ._io import open_regular
         from ._limits import MEMORY_LIMIT
         from ._validation import check_limit
 
@@ -377,10 +377,10 @@ class _Reader:
         if not os.path.lexists(npz):
             raise self.error(f"its arrays file {npz.name} is missing (save() writes it beside "
                              "the .json; copy both files together)")
-        check_regular(npz, "arrays file", ResultFileError, label=f"{npz}:")
         out = {}
         try:
-            with open(npz, "rb") as fh, zipfile.ZipFile(fh) as zf:
+            with open_regular(npz, "arrays file", ResultFileError, label=f"{npz}:") as fh, \
+                    zipfile.ZipFile(fh) as zf:
                 members = {n.removesuffix(".npy"): n for n in zf.namelist()}
                 missing = sorted(set(manifest) - set(members))
                 extra = sorted(set(members) - set(manifest))

@@ -370,12 +370,46 @@ BOOLS = {
     "executor_from_name(isolate)": lambda v: optform.sweep.executor_from_name(
         "serial", isolate=v),
     "Serial(isolate)": lambda v: optform.sweep.Serial(isolate=v),
+    "sweep.run(progress)": lambda v: optform.sweep.run(_design(), "x.sqlite", progress=v),
+    "sweep.run(isolate)": lambda v: optform.sweep.run(_design(), "x.sqlite", isolate=v),
+    "Design(save_results)": lambda v: optform.sweep.Design(
+        base=_design().base, parameters={"gain": [0.5]}, save_results=v),
+    "Parameter(log)": lambda v: optform.sweep.Parameter("gain", low=0.1, high=1.0, num=3,
+                                                        log=v),
+    "Parameter(integer)": lambda v: optform.sweep.Parameter("samples", low=2, high=9, num=3,
+                                                            integer=v),
+    "ResultStore.records(scenario)": lambda v: _store().records(scenario=v),
+    "Topology.laplacian(sparse)": lambda v: ring(4).laplacian(sparse=v),
+    "as_laplacian(sparse)": lambda v: optform.graphs.as_laplacian(ring(4), sparse=v),
+    "ClosedLoop.matrix(sparse)": lambda v: optform.analysis.closed_loop(ring(4)).matrix(
+        sparse=v),
+    "knowledge_times(exact)": lambda v: optform.comm.knowledge_times(1.0, [0.3, 0.4],
+                                                                     exact=v),
+    "Clamp(at_path_breaks)": lambda v: optform.comm.Clamp(at_path_breaks=v),
+    "register_model(replace)": lambda v: optform.comm.register_model(
+        "periodic", CommonPeriod, replace=v),
+    "EventTable.counts(include_deployment)": lambda v: optform.EventTable.empty(1).counts(
+        2, include_deployment=v),
+    "compare_schedules(certify)": lambda v: optform.analysis.compare_schedules(
+        _scenario(), certify=v),
+    "compare_schedules(keep_results)": lambda v: optform.analysis.compare_schedules(
+        _scenario(), keep_results=v),
+    "compare_schedules(progress)": lambda v: optform.analysis.compare_schedules(
+        _scenario(), progress=v),
+    "LMICertificate.to_dict(matrices)": lambda v: optform.analysis.synchronous_lmi(
+        _loop(), 0.1, rate=False).to_dict(matrices=v),
 }
+
+
+def _store():
+    from optform.sweep import ResultStore
+
+    return ResultStore(Path("store.sqlite"))
 
 
 #: where None is a documented value of the keyword (the default, or "infer it")
 NONE_MEANS_DEFAULT = ("simulate(progress)", "Topology.from_adjacency(directed)",
-                      "executor_from_name(isolate)")
+                      "executor_from_name(isolate)", "sweep.run(isolate)")
 
 
 def _keyword(case: str) -> str:
@@ -463,3 +497,87 @@ TOLERANCES = {
 def test_every_tolerance_is_finite_and_positive(case, value):
     with pytest.raises(OptformError, match=f"{_keyword(case)}="):
         TOLERANCES[case](value)
+
+
+# ------------------------------------------------------------------ item 4: every key known
+def _good():
+    return {"name": "k", "horizon": 1.0, "samples": 5,
+            "topology": {"name": "ring", "n": 4},
+            "formation": {"offsets": [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]],
+                          "path": {"kind": "circle", "radius": 1.0}},
+            "initial": {"random": {"low": 0.0, "high": 1.0}},
+            "communication": {"model": "periodic", "period": 0.2},
+            "assignment": {"method": "auto"},
+            "vehicles": {"s_max": 1.5, "controller": {"kind": "kanayama"}}}
+
+
+#: every table of a scenario (each layout of the tables that have several), by path
+TABLES = {
+    "": lambda d: d,
+    "topology(name)": lambda d: d["topology"],
+    "topology(edges)": lambda d: d.__setitem__("topology", {"n": 4, "edges": [[0, 1], [1, 2],
+                                                                             [2, 3]]})
+    or d["topology"],
+    "topology(adjacency)": lambda d: d.__setitem__("topology", {"adjacency": ring(4).adjacency
+                                                                .tolist()}) or d["topology"],
+    "formation": lambda d: d["formation"],
+    "formation.path": lambda d: d["formation"]["path"],
+    "initial": lambda d: d["initial"],
+    "initial.random": lambda d: d["initial"]["random"],
+    "communication(periodic)": lambda d: d["communication"],
+    "communication(individual)": lambda d: d.__setitem__(
+        "communication", {"model": "individual", "periods": [0.1] * 4}) or d["communication"],
+    "communication(continuous)": lambda d: d.__setitem__(
+        "communication", {"model": "continuous"}) or d["communication"],
+    "communication(self_triggered)": lambda d: d.__setitem__(
+        "communication", {"model": "self_triggered", "rule": "dfj"}) or d["communication"],
+    "assignment": lambda d: d["assignment"],
+    "vehicles": lambda d: d["vehicles"],
+    "vehicles.controller": lambda d: d["vehicles"]["controller"],
+}
+
+
+def test_the_good_scenario_is_good():
+    optform.Scenario.from_dict(_good())
+
+
+@pytest.mark.parametrize("table", list(TABLES))
+def test_every_table_refuses_an_unknown_key(table):
+    """An unknown key in any table of a scenario is refused, naming the key (issue 23:
+    ``[initial] colour = "red"`` was accepted and ignored)."""
+    doc = _good()
+    TABLES[table](doc)["colour"] = "red"
+    with pytest.raises(OptformError, match="colour"):
+        optform.Scenario.from_dict(doc)
+
+
+def test_a_sweep_database_that_is_a_fifo_or_a_device_is_refused_without_blocking(tmp_path):
+    from optform.sweep import ResultStore
+    from optform.sweep._errors import SweepDatabaseError
+
+    fifo = tmp_path / "r.sqlite"
+    os.mkfifo(fifo)
+    with pytest.raises(SweepDatabaseError, match=r"db=.*r.sqlite' is a FIFO"):
+        _bounded(lambda: ResultStore(fifo))
+    if Path("/dev/zero").exists():
+        link = tmp_path / "z.sqlite"
+        link.symlink_to("/dev/zero")
+        with pytest.raises(SweepDatabaseError, match="is a character device"):
+            _bounded(lambda: ResultStore(link))
+
+
+@pytest.mark.parametrize("where", ["sweep", "parameters.gain", "top", "parameters"])
+def test_every_design_table_refuses_an_unknown_key(where):
+    base = _design().base
+    spec = {"sweep": {"name": "d"}, "base": base,
+            "parameters": {"gain": {"low": 0.1, "high": 1.0, "num": 2}}}
+    if where == "sweep":
+        spec["sweep"]["colour"] = 1
+    elif where == "parameters.gain":
+        spec["parameters"]["gain"]["colour"] = 1
+    elif where == "parameters":
+        spec["parameters"]["colour"] = [1.0]
+    else:
+        spec["colour"] = 1
+    with pytest.raises(OptformError, match="colour"):
+        optform.sweep.Design.from_dict(spec)

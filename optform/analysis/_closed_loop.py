@@ -29,7 +29,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .._validation import as_float_array, as_positions, describe
+from .._validation import as_float_array, as_positions, check_bool, describe
 from ..errors import (
     DisconnectedGraphError,
     FormationError,
@@ -156,6 +156,7 @@ class ClosedLoop:
     # ---------------------------------------------------------------- law data
     def matrix(self, axis: int = 0, sparse: bool = True):
         """``M`` of one axis (CSR, or dense ``(N, N)``), as the law built it."""
+        check_bool("sparse", sparse)
         m = self._matrices[self._axis(axis)]
         return m if sparse else m.toarray()
 

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from .._results import ResultRecord
-from .._validation import check_nonnegative, check_positive, describe
+from .._validation import check_bool, check_nonnegative, check_positive, describe
 from ..errors import InvalidParameterError, OptformWarning
 
 __all__ = ["compare_schedules", "ScheduleComparison", "SchemeRow", "ErrorCriterion",
@@ -1168,6 +1168,9 @@ def compare_schedules(scenario, rules=None, baselines=None, criterion: ErrorCrit
     from .. import Scenario
     from ..comm import SampledModel, TriggerRule
 
+    for name, flag in (("certify", certify), ("keep_results", keep_results),
+                       ("progress", progress)):
+        check_bool(name, flag)
     t0 = time.perf_counter()
     if not isinstance(scenario, Scenario):
         raise InvalidParameterError(

@@ -203,6 +203,7 @@ class LMICertificate(ResultRecord):
 
     def to_dict(self, matrices: bool = True) -> dict:
         """JSON-ready dictionary (the Lyapunov matrices as nested lists if ``matrices``)."""
+        check_bool("matrices", matrices)
         out = super().to_dict()
         if not matrices:
             out.pop("lyapunov")

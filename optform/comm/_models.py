@@ -381,6 +381,7 @@ for _model in (Continuous, CommonPeriod, IndividualPeriods, PeriodicWithBreaks):
 def register_model(name: str, factory, *, replace: bool = False) -> None:
     """Make a model (a class or a factory taking keyword arguments) available to
     scenario files as ``[communication] model = name`` (:data:`COMMUNICATION_MODELS`)."""
+    check_bool("replace", replace)
     COMMUNICATION_MODELS.register(factory, name=name, replace=replace)
 
 

@@ -20,7 +20,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from .._validation import as_float_array
+from .._validation import as_float_array, check_bool
 from ..errors import InvalidParameterError, ShapeMismatchError
 
 __all__ = ["last_surfacing_time", "knowledge_times", "paper_known_time", "as_ticks"]
@@ -101,6 +101,7 @@ def knowledge_times(t, periods, offsets=None, exact: bool = True):
     >>> knowledge_times(9, [3, 4, 5])[0].tolist()
     [9.0, 8.0, 5.0]
     """
+    check_bool("exact", exact)
     periods = list(periods)
     n = len(periods)
     offsets = [0] * n if offsets is None else list(offsets)

@@ -15,7 +15,7 @@ import sys
 import numpy as np
 import scipy.sparse as sp
 
-from .._validation import describe
+from .._validation import check_bool, describe
 from ..errors import GraphError, NonFiniteError, ShapeMismatchError
 from ._topology import Topology
 
@@ -226,6 +226,7 @@ def as_laplacian(obj, sparse: bool = False, *, argument: str = "laplacian"):
     symmetric : bool
         ``L == L^T`` exactly (an undirected graph).
     """
+    check_bool("sparse", sparse)
     if isinstance(obj, Topology) or is_networkx_graph(obj):
         topo = as_topology(obj, argument=argument)
         return topo.laplacian(sparse=sparse), not topo.directed

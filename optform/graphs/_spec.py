@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import check_regular, parse_json, read_text, with_position
+from .._io import check_regular, open_regular, parse_json, read_text, with_position
 from .._registry import check_parameters, parameters_of
 from .._validation import Table, as_float_array, as_index_pairs
 from ..errors import GraphError, OptformError, ScenarioError
@@ -208,8 +208,7 @@ def _npy_matrix(path: Path, allow_large: bool) -> np.ndarray:
     from .._validation import check_limit
 
     fmt = np.lib.format
-    check_regular(path, "topology file", GraphError)
-    with open(path, "rb") as fh:  # a regular file (checked): opening does not block
+    with open_regular(path, "topology file", GraphError) as fh:
         try:
             version = fmt.read_magic(fh)
             if version == (1, 0):

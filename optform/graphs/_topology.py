@@ -245,6 +245,7 @@ class Topology:
 
         Returns a dense ``(n, n)`` array, or a CSR array when ``sparse=True``.
         """
+        check_bool("sparse", sparse)
         a = self.adjacency_sparse
         lap = (sp.diags_array(self.degrees) - a).tocsr()
         return lap if sparse else lap.toarray()

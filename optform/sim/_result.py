@@ -167,6 +167,9 @@ class EventTable:
                ) -> np.ndarray:
         """Surfacings per vehicle, ``(n,)`` (without the t = 0 deployment by default;
         ``role=0`` counts broadcasts only, ``role=1`` listens only)."""
+        from .._validation import check_bool
+
+        check_bool("include_deployment", include_deployment)
         keep = np.ones(len(self), bool) if include_deployment else ~np.isnan(self.interval)
         if role is not None:
             keep &= self.role == role

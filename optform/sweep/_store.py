@@ -43,12 +43,11 @@ import json
 import os
 import re
 import sqlite3
-import stat
 import time
 from pathlib import Path
 
 from .._io import json_default
-from .._validation import describe
+from .._validation import check_bool, describe
 from ..errors import InvalidParameterError
 from ._errors import SweepDatabaseError
 
@@ -233,21 +232,14 @@ class ResultStore:
         (the message never quotes the file's bytes)."""
         if not os.path.lexists(self.path):
             return
-        from .._io import check_regular
+        from .._io import open_regular
 
         def error(text):
-            return SweepDatabaseError(text.replace("database file ", "db=", 1) +
-                                      " (nothing was written)")
+            return SweepDatabaseError(f"{text} (nothing was written)")
 
-        check_regular(self.path, "database file", error)
         try:
-            fd = os.open(self.path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-            try:
-                if not stat.S_ISREG(os.fstat(fd).st_mode):
-                    raise error(f"database file {str(self.path)!r} is not a regular file")
-                head = os.read(fd, len(_HEADER))
-            finally:
-                os.close(fd)
+            with open_regular(self.path, "db", error, label=f"db={str(self.path)!r}") as fh:
+                head = fh.read(len(_HEADER))
         except OSError as exc:
             raise self._error("cannot be read", exc) from None
         if head and head != _HEADER:
@@ -616,6 +608,7 @@ class ResultStore:
         """Flat list of dicts, one per case: key, sweep, seed, status, error, wall time,
         each parameter under its dotted path, each scalar statistic under its name
         (``pandas.DataFrame(store.records())`` works)."""
+        check_bool("scenario", scenario)
         flat = []
         for r in self.rows(sweep=sweep, status=status):
             d = {"key": r["key"], "sweep": r["sweep"], "seed": r["seed"], "status": r["status"],
