@@ -63,6 +63,8 @@ EXIT_CODES = {
     3: "certify UNKNOWN: neither a proof nor a counterexample",
     70: "internal error (a bug in optform): a one-line message asks you to report it; "
         "--debug shows the traceback",
+    130: "interrupted (Ctrl-C): what finished is stored (optform sweep: rerun to resume)",
+    141: "stdout was closed by its reader (optform ... | head -1): stopped quietly",
 }
 
 
@@ -182,8 +184,9 @@ def configure_run(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-plot", dest="plot", action="store_false",
                    help="save the result only, do not draw the PNG")
     p.add_argument("--allow-large", dest="allow_large", action="store_true",
-                   help="run even above the documented memory and work limits "
-                        "(optform.sim._guards; refused by default, before allocating)")
+                   help="run even above the documented size limits: the input file's "
+                        "size and its topology's (optform._limits), the run's memory and "
+                        "work (optform.sim._guards); refused by default, before allocating")
 
 
 #: the studies whose ``main`` takes ``SWEEP_STUDY_OPTIONS`` (run into a resumable database)
@@ -247,9 +250,11 @@ def configure_margins(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=nonnegative_int, default=0,
                         help="seed (random geometric, check)")
     parser.add_argument("--allow-large", dest="allow_large", action="store_true",
-                        help="run the sparse eigen-solve above the documented size limit "
-                             "(optform.sim._guards.EIGEN_LIMIT; rings, paths, complete "
-                             "graphs, stars and grids need no eigen-solve at any N)")
+                        help="read a topology file above the input size limit, build a "
+                             "topology above VEHICLE_LIMIT (optform._limits), and run the "
+                             "sparse eigen-solve above optform.sim._guards.EIGEN_LIMIT "
+                             "(rings, paths, complete graphs, stars and grids need no "
+                             "eigen-solve at any N)")
     parser.add_argument("--no-plot", dest="plot", action="store_false",
                         help="do not write the PNG")
 

@@ -572,11 +572,14 @@ def check_limit(what: str, estimate: float, limit: float, unit: str, detail: str
 
     Examples
     --------
-    >>> check_limit("vehicles", 10**9, 10**6, "vehicles", "ring(n=1000000000)", False,
-    ...             limit_name="VEHICLE_LIMIT")
-    Traceback (most recent call last):
-    ...
-    optform.errors.SizeLimitError: ring(n=1000000000): N = 1000000000 exceeds VEHICLE_LIMIT = 1000000 (optform._limits); pass allow_large=True (command line: --allow-large) to run it anyway
+    >>> try:
+    ...     check_limit("vehicles", 10**9, 10**6, "vehicles", "ring(n=1000000000)", False,
+    ...                 limit_name="VEHICLE_LIMIT")
+    ... except Exception as exc:
+    ...     print(type(exc).__name__, exc.estimate, exc.limit)
+    ...     print(str(exc).split(";")[0])
+    SizeLimitError 1000000000.0 1000000.0
+    ring(n=1000000000): N = 1000000000 exceeds VEHICLE_LIMIT = 1000000 (optform._limits)
     """
     from ._limits import ALLOW_LARGE_HINT, human_bytes
     from .errors import SizeLimitError

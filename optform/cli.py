@@ -7,7 +7,8 @@ arguments; a command's implementation is imported when it runs, so
 ``optform --help`` stays fast.
 
 Exit codes (``optform._cli_args.EXIT_CODES``): 0 success, 1 a negative verdict,
-2 a user error, 3 certify UNKNOWN, 70 an internal error. :func:`main` catches every
+2 a user error, 3 certify UNKNOWN, 70 an internal error, 130 interrupted, 141 stdout
+closed by its reader (quietly). :func:`main` catches every
 exception and classifies it (:func:`exit_code_for`): a user error prints one line,
 ``optform CMD: error: ...``; anything else prints one line asking to report it.
 

@@ -90,7 +90,7 @@ def _declare_huge(saved, d: Path, consistent: bool) -> Path:
     js = _copy(saved, d)
     head = json.loads(js.read_text())
     shape = [100_000, 100_000, 1]
-    header = "{'descr': '<f8', 'fortran_order': False, 'shape': %r, }" % (tuple(shape),)
+    header = f"{{'descr': '<f8', 'fortran_order': False, 'shape': {tuple(shape)!r}, }}"
     header += " " * ((64 - (10 + len(header) + 1) % 64) % 64) + "\n"
     fake = b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header.encode() + bytes(64)
     npz = d / "run.npz"

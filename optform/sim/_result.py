@@ -607,7 +607,7 @@ def _exact_trajectory(reader, scenario: dict, events, pos, strict: bool):
     continuous = isinstance(scenario.get("communication"), dict) and \
         scenario["communication"].get("model") == "continuous"
     try:
-        sc = _scenario(scenario)
+        sc = _scenario(scenario, reader.options.get("allow_large", False))
     except OptformError as exc:
         if strict:
             raise reader.error(f"its scenario cannot be rebuilt ({exc}): load it with "
@@ -624,10 +624,10 @@ def _exact_trajectory(reader, scenario: dict, events, pos, strict: bool):
     return None if continuous else PiecewiseLinear(events, np.asarray(pos[0], dtype=float))
 
 
-def _scenario(spec: dict):
+def _scenario(spec: dict, allow_large: bool = False):
     from ._scenario import Scenario
 
-    return Scenario.from_dict(spec, source="the stored scenario")
+    return Scenario.from_dict(spec, source="the stored scenario", allow_large=allow_large)
 
 
 def _mismatch(reader, what, stored, fresh, scale, source="its scenario", rel=LOAD_RTOL):
@@ -662,7 +662,7 @@ def _scale(*arrays) -> float:
 
 def _verify(reader, res: Result, n: int, d: int) -> None:
     """Compare the stored trajectory with the stored scenario (``Result.load(verify=True)``)."""
-    sc = _scenario(res.scenario)
+    sc = _scenario(res.scenario, reader.options.get("allow_large", False))
     reached = res.stats["horizon_reached"]
     if res.stats["deadlock"] is None and reached != sc.horizon:
         raise reader.error(f"stats.horizon_reached = {reached!r} but the scenario's horizon is "

@@ -53,7 +53,6 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,8 +60,11 @@ from pathlib import Path
 import numpy as np
 
 from .._io import json_default, read_toml, to_plain
-from .._limits import INPUT_BYTES_LIMIT
-from .._limits import DEFAULT_CASE_TIMEOUT, DEFAULT_MAX_CASES  # defined where the CLI reads them
+from .._limits import (  # defined where the CLI reads them
+    DEFAULT_CASE_TIMEOUT,
+    DEFAULT_MAX_CASES,
+    INPUT_BYTES_LIMIT,
+)
 from .._validation import (
     check_bool,
     check_int,
@@ -764,8 +766,6 @@ class Design:
 def _read_base_file(value, root: Path | None, source: str) -> dict:
     """``sweep.base = FILE``: a ``.toml`` scenario file, relative to the design's folder,
     read as a scenario (anything else is refused before its content is used)."""
-    from .._io import read_toml
-
     key = f"{source}: sweep.base={describe(value)}"
     if not isinstance(value, str) or not value:
         raise ScenarioError(f"{key} is invalid: expected the path of a .toml scenario file")

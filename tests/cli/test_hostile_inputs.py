@@ -78,7 +78,7 @@ def _write(d: Path, name: str, content) -> Path:
 
 def _npy_header_only(d: Path, name: str, shape) -> Path:
     """An ``.npy`` of a few hundred bytes whose header declares ``shape`` (no data)."""
-    header = "{'descr': '<f8', 'fortran_order': False, 'shape': %r, }" % (tuple(shape),)
+    header = f"{{'descr': '<f8', 'fortran_order': False, 'shape': {tuple(shape)!r}, }}"
     header += " " * ((64 - (10 + len(header) + 1) % 64) % 64) + "\n"
     data = b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header.encode()
     return _write(d, name, data + bytes(193 - len(data)) if len(data) < 193 else data)

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 import csv
 import json
 import textwrap
+from pathlib import Path
 
 import pytest
 
