@@ -266,10 +266,12 @@ def check_name(name: str, value) -> str:
 
 
 def check_seed(name: str, value) -> int | None:
-    """Return ``value`` if it is None or an integer >= 0 (a numpy seed)."""
+    """Return ``value`` if it is None or an integer in ``[0, 2**63 - 1]`` (a numpy seed
+    that every file optform writes can hold: integers in files have at most
+    ``INTEGER_DIGITS_LIMIT`` digits)."""
     if value is None:
         return None
-    return check_int(name, value, minimum=0)
+    return check_int(name, value, minimum=0, maximum=2**63 - 1)
 
 
 def check_real(name: str, value, *, finite: bool = True) -> float:

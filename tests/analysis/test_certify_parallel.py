@@ -9,7 +9,8 @@ from optform.graphs import named
 
 
 def _rows(executor):
-    cert = certify_trigger(named("path", 4), rule="dfj", executor=executor, workers=2,
+    cert = certify_trigger(named("path", 4), rule="dfj", executor=executor,
+                           workers=None if executor == "serial" else 2,  # serial takes none
                            trials=4, horizon=5.0, lmi=False, search=False, rng=3)
     mc = cert.monte_carlo
     assert mc["executor"] == executor and mc["failed_runs"] == 0 and mc["runs"] == 4
