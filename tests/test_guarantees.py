@@ -68,6 +68,11 @@ def test_the_limits_on_the_page_are_the_limits_of_the_code():
     assert _certify.MONTE_CARLO_WORK_LIMIT == 1e7 and _certify.MONTE_CARLO_RUN_OVERHEAD == 200
     assert _certify.DENSE_EIGEN_WORK == 2e11 and _trigger_lmi.MAX_DENSE_ROWS == 400
     assert _certify.TIME_SCALE_LIMIT == 1e12 and _trigger_lmi.MIN_REL_TOL == 1e-12
+    fuzz = re.search(r"^FUZZ_EXAMPLES = (\d+)$", (ROOT / "tests" / "cli" /
+                                                 "test_fuzz_inputs.py").read_text(), re.M)
+    n = int(fuzz.group(1))
+    assert f"A fuzz of {n} scenario files and {n} topology files" in text
+    assert f"a fuzz of {2 * n} hostile files" in text
 
 
 # ------------------------------------------------------------------ claims probed here
