@@ -194,6 +194,11 @@ def configure_study(p: argparse.ArgumentParser) -> None:
                        help="processes / LocalCluster workers (default: CPU count)")
 
 
+def configure_precompile(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--workers", type=positive_int, default=None,
+                   help="processes compiling at once (default: CPU count)")
+
+
 def configure_bench(p: argparse.ArgumentParser) -> None:
     p.add_argument("name", help="benchmark: " + _csv(bench_names() or ("(needs a checkout)",)))
     p.add_argument("--quick", action="store_true", help="the script's short run")
@@ -453,6 +458,16 @@ COMMANDS: dict[str, Command] = {
          "optform sweep examples/sweep_gain.toml --executor processes --workers 2 "
          "--csv gain.csv"),
         configure_sweep, "optform.sweep._cli:run"),
+    "precompile": Command(
+        "compile optform's numba code into the cache now (for shared installs)",
+        "Compiles, in parallel, everything the other commands compile on first use (the "
+        "event loops of every communication model and trigger rule, certify's replay, the "
+        "assignment solvers) into numba's cache: for whoever installs optform for others. "
+        "Run it as the owner of the installation after installing: every user then reads "
+        "the installation's cache, even a read-only one. Prints what was compiled and where "
+        "the cache is; exit status 1 when a job failed or no cache folder was writable.",
+        ("optform precompile", "optform precompile --workers 4 --json"),
+        configure_precompile, "optform._install:cmd_precompile"),
     "bench": Command(
         "run a benchmark script (needs a source checkout)",
         "Times optform beside its peers. The benchmarks live in the repository's "

@@ -22,83 +22,53 @@
   trigger conditions.
 * :func:`compare_schedules`: rules against common / individual periods tuned to the
   same error, each verdict from :func:`certify_trigger`.
+
+Each name is imported from its module on first use (:func:`__getattr__`), so that a
+command loads what it needs only: ``optform margins`` neither numba nor the engine,
+``optform certify`` not CasADi.
 """
 
-from ._certify import TriggerCertificate, certify_schedule, certify_trigger, max_certified_tau
-from ._check import MarginCheck, SideCheck
-from ._closed_loop import ClosedLoop, closed_loop
-from ._delay import simulate_delay
-from ._lyapunov import (
-    LyapunovCertificate,
-    deflated_matrix,
-    lyapunov_certificate,
-    sampled_closed_loop,
-)
-from ._margins import Margins, delay_limit, margins, sampling_period_limit
-from ._monodromy import (
-    PeriodsStability,
-    max_stable_gain,
-    monodromy,
-    periods_stability,
-    sufficient_periods,
-)
-from ._savings import (
-    EPSILON_FRACTION,
-    SETTLE_FRACTION,
-    CommonPeriodFamily,
-    ErrorCriterion,
-    FinalErrorCriterion,
-    IndividualPeriodsFamily,
-    PeriodicWithBreaksFamily,
-    ScheduleComparison,
-    SchemeRow,
-    Tuning,
-    compare_schedules,
-    default_baselines,
-    default_epsilon,
-    default_rules,
-    rule_verdict,
-    scan_values,
-    schedule_context,
-    select_tuned,
-)
-from ._sdp import SDPCertificate, certified_rate, sdp_decay_rate
-from ._symbolic import (
-    SphereExtremum,
-    SymbolicLyapunov,
-    certify_decrease,
-    quadratic_form_extremum,
-    sphere_extremum,
-    symbolic_lyapunov,
-)
-from ._trigger_lmi import (
-    LMICertificate,
-    TauMaxCertificate,
-    asynchronous_lmi,
-    max_tau_lmi,
-    synchronous_lmi,
-    trigger_lmi,
-)
+from __future__ import annotations
 
-__all__ = [
-    "margins", "Margins", "MarginCheck", "SideCheck", "ClosedLoop", "closed_loop",
-    "sampling_period_limit", "delay_limit", "simulate_delay",
-    "monodromy", "periods_stability", "max_stable_gain", "sufficient_periods", "PeriodsStability",
-    "lyapunov_certificate", "LyapunovCertificate", "deflated_matrix", "sampled_closed_loop",
-    "sdp_decay_rate", "SDPCertificate", "certified_rate",
-    "symbolic_lyapunov", "SymbolicLyapunov", "sphere_extremum", "SphereExtremum",
-    "certify_decrease", "quadratic_form_extremum",
-    "certify_trigger", "certify_schedule", "max_certified_tau", "TriggerCertificate",
-    "asynchronous_lmi", "synchronous_lmi", "trigger_lmi", "max_tau_lmi", "LMICertificate",
-    "TauMaxCertificate",
-    "compare_schedules", "ScheduleComparison", "SchemeRow", "ErrorCriterion", "Tuning",
-    "CommonPeriodFamily", "PeriodicWithBreaksFamily", "IndividualPeriodsFamily",
-    "default_rules", "default_baselines", "default_epsilon", "EPSILON_FRACTION", "SETTLE_FRACTION",
-    "FinalErrorCriterion", "scan_values", "select_tuned", "schedule_context", "rule_verdict",
-]
+import importlib
 
-# public so that tests and users need no private module (issue 13 item 6)
-from ._check import check_margins  # noqa: E402
-from ._counterexample import scenario_to_toml  # noqa: E402
+#: module of this package -> the public names it defines (``__all__`` in this order)
+_MODULES = {
+    "_margins": ("margins", "Margins", "sampling_period_limit", "delay_limit"),
+    "_check": ("MarginCheck", "SideCheck", "check_margins"),
+    "_closed_loop": ("ClosedLoop", "closed_loop"),
+    "_delay": ("simulate_delay",),
+    "_monodromy": ("monodromy", "periods_stability", "max_stable_gain", "sufficient_periods",
+                   "PeriodsStability"),
+    "_lyapunov": ("lyapunov_certificate", "LyapunovCertificate", "deflated_matrix",
+                  "sampled_closed_loop"),
+    "_sdp": ("sdp_decay_rate", "SDPCertificate", "certified_rate"),
+    "_symbolic": ("symbolic_lyapunov", "SymbolicLyapunov", "sphere_extremum", "SphereExtremum",
+                  "certify_decrease", "quadratic_form_extremum"),
+    "_certify": ("certify_trigger", "certify_schedule", "max_certified_tau", "TriggerCertificate"),
+    "_trigger_lmi": ("asynchronous_lmi", "synchronous_lmi", "trigger_lmi", "max_tau_lmi",
+                     "LMICertificate", "TauMaxCertificate"),
+    "_savings": ("compare_schedules", "ScheduleComparison", "SchemeRow", "ErrorCriterion",
+                 "Tuning", "CommonPeriodFamily", "PeriodicWithBreaksFamily",
+                 "IndividualPeriodsFamily", "default_rules", "default_baselines",
+                 "default_epsilon", "EPSILON_FRACTION", "SETTLE_FRACTION",
+                 "FinalErrorCriterion", "scan_values", "select_tuned", "schedule_context",
+                 "rule_verdict"),
+    # public so that tests and users need no private module (issue 13 item 6)
+    "_counterexample": ("scenario_to_toml",),
+}
+_EXPORTS = {name: module for module, names in _MODULES.items() for name in names}
 
-__all__ += ["scenario_to_toml", "check_margins"]
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

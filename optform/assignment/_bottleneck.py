@@ -29,8 +29,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..errors import InfeasibleError
 
 __all__ = ["bottleneck_assignment", "bottleneck_points", "sorted_matching_1d"]

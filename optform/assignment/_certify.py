@@ -29,8 +29,8 @@ callers fall back to an exact dense solve and say so.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ._normalize import bval
 
 __all__ = ["CERT_RTOL", "ADD_TOL", "assess", "dense_scan", "matched_reduced"]

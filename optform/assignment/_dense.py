@@ -22,8 +22,8 @@ leave unmatched.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ._certify import bound_core, dense_scan
 from ._normalize import _col_pass, _spread_greedy, bval, pow2_scale
 

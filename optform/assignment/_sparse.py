@@ -29,8 +29,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from .._jit import njit
 from ..errors import SolverError
 from ._certify import ADD_TOL, CERT_RTOL, assess, dense_scan, matched_reduced
 from ._normalize import bval

@@ -6,59 +6,45 @@ last-surfacing formula that corrects [P] eqs 1-2; the self-triggered rules
 :class:`HubPromise`, :class:`Relative`, :class:`PaperRule`,
 :class:`CorrectedRule`) are :class:`SampledModel` strategies too, with a shared
 :class:`Clamp`.
+
+Each name is imported from its module on first use (:func:`__getattr__`): the
+trigger rules (and numba, which compiles their kernels) load when a rule is first
+asked for, not with the periodic models.
 """
 
-from ._models import (
-    COMMUNICATION_MODELS,
-    MODEL_REGISTRY,
-    CommonPeriod,
-    CommunicationModel,
-    Continuous,
-    IndividualPeriods,
-    PeriodicWithBreaks,
-    SampledModel,
-    Schedule,
-    model_from_dict,
-    register_model,
-)
-from ._rules import (
-    CLAMP_BREAK,
-    CLAMP_MAX,
-    CLAMP_MIN,
-    CLAMP_NONE,
-    DEADBAND_HYSTERESIS,
-    DFJ,
-    TAU_MAX_FACTOR,
-    TAU_MIN_FRACTION,
-    TRIGGER_RULES,
-    Clamp,
-    Condition,
-    CorrectedRule,
-    DynamicDFJ,
-    Guarantee,
-    HubPromise,
-    LoopData,
-    PaperRule,
-    QuadraticCondition,
-    Relative,
-    TriggerRule,
-    ZDrift,
-    self_triggered,
-    trigger_rule,
-)
-from ._surfacing import as_ticks, knowledge_times, last_surfacing_time, paper_known_time
-from ._trigger import next_trigger_time
+from __future__ import annotations
 
-COMMUNICATION_MODELS.register(self_triggered, name="self_triggered")
+import importlib
 
-__all__ = [
-    "CommunicationModel", "Continuous", "SampledModel", "CommonPeriod", "IndividualPeriods",
-    "PeriodicWithBreaks", "Schedule", "COMMUNICATION_MODELS", "MODEL_REGISTRY", "register_model",
-    "model_from_dict",
-    "last_surfacing_time", "knowledge_times", "paper_known_time", "as_ticks",
-    "next_trigger_time", "TriggerRule", "Guarantee", "Condition", "LoopData", "Clamp",
-    "QuadraticCondition",
-    "DFJ", "DynamicDFJ", "ZDrift", "HubPromise", "Relative", "PaperRule", "CorrectedRule",
-    "TRIGGER_RULES", "trigger_rule", "self_triggered", "CLAMP_NONE", "CLAMP_MIN", "CLAMP_MAX", "CLAMP_BREAK",
-    "TAU_MAX_FACTOR", "TAU_MIN_FRACTION", "DEADBAND_HYSTERESIS",
-]
+from ._models import COMMUNICATION_MODELS
+
+COMMUNICATION_MODELS.register_lazy("self_triggered", "optform.comm._rules:self_triggered")
+
+#: module of this package -> the public names it defines (``__all__`` in this order)
+_MODULES = {
+    "_models": ("CommunicationModel", "Continuous", "SampledModel", "CommonPeriod",
+                "IndividualPeriods", "PeriodicWithBreaks", "Schedule", "COMMUNICATION_MODELS",
+                "MODEL_REGISTRY", "register_model", "model_from_dict"),
+    "_surfacing": ("last_surfacing_time", "knowledge_times", "paper_known_time", "as_ticks"),
+    "_trigger": ("next_trigger_time",),
+    "_rules": ("TriggerRule", "Guarantee", "Condition", "LoopData", "Clamp",
+               "QuadraticCondition", "DFJ", "DynamicDFJ", "ZDrift", "HubPromise", "Relative",
+               "PaperRule", "CorrectedRule", "TRIGGER_RULES", "trigger_rule", "self_triggered",
+               "CLAMP_NONE", "CLAMP_MIN", "CLAMP_MAX", "CLAMP_BREAK", "TAU_MAX_FACTOR",
+               "TAU_MIN_FRACTION", "DEADBAND_HYSTERESIS"),
+}
+_EXPORTS = {name: module for module, names in _MODULES.items() for name in names}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -31,7 +31,7 @@ from .._validation import describe
 from ..errors import InvalidParameterError, NonFiniteError, ShapeMismatchError
 
 try:  # numba is a core dependency (the engine's kernel uses it); numpy fallback below
-    from numba import njit
+    from .._jit import njit
 
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - exercised only without numba

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 try:  # numba is a core dependency; the reference path still works without it
-    from numba import njit
+    from .._jit import njit
 
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - exercised only without numba

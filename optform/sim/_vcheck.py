@@ -22,7 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 
 try:
-    from numba import njit
+    from .._jit import njit
 except ImportError:  # pragma: no cover
     def njit(*args, **kwargs):
         def wrap(fn):

@@ -24,7 +24,7 @@ import math
 from .._trigger import first_crossing
 
 try:
-    from numba import njit
+    from ..._jit import njit
 except ImportError:  # pragma: no cover - numba is a core dependency
     def njit(*args, **kwargs):
         def wrap(fn):
