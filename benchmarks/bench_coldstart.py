@@ -107,6 +107,7 @@ def measure(name: str, argv: list[str], warm: int, profile: bool) -> dict:
         env.pop("OPTFORM_BENCH_COMPILE_LOG", None)
         warms = [timed(optform_argv(argv, False), copy, env) for _ in range(warm)]
         out = {"command": "optform " + " ".join(argv), "cold": cold,
+               "cache_bytes": cache_size(copy),
                "warm": {"wall": statistics.median(w["wall"] for w in warms),
                         "cpu": statistics.median(w["cpu"] for w in warms),
                         "runs": len(warms),
@@ -180,6 +181,50 @@ def compile_table(log: Path) -> dict:
             "functions": dict(sorted(table.items(), key=lambda kv: -kv[1]["cpu_exclusive"]))}
 
 
+# ------------------------------------------------------------------ install size
+def install_size() -> dict:
+    """Disk used by optform's installation: the package and the closure of its required
+    dependencies (extras excluded), from the installed distributions' file lists."""
+    import re
+    from importlib import metadata
+
+    def norm(name):
+        return re.sub(r"[-_.]+", "-", name).lower()
+
+    dists = {norm(d.metadata["Name"]): d for d in metadata.distributions()}
+    seen, todo = set(), ["optform"]
+    while todo:
+        name = norm(todo.pop())
+        if name in seen or name not in dists:
+            continue
+        seen.add(name)
+        for req in dists[name].requires or []:
+            if "extra ==" in req:
+                continue
+            todo.append(re.split(r"[ ;<>=!~\[(]", req, maxsplit=1)[0])
+    sizes = {}
+    for name in sorted(seen):
+        d = dists[name]
+        total = 0
+        for f in d.files or []:
+            try:
+                total += Path(d.locate_file(f)).stat().st_size
+            except OSError:
+                pass
+        sizes[name] = total
+    if "optform" in sizes:  # an editable install lists no package files: count the sources
+        src = ROOT / "optform"
+        sizes["optform"] = sum(p.stat().st_size for p in src.rglob("*.py"))
+        studies = ROOT / "studies"
+        sizes["optform"] += sum(p.stat().st_size for p in studies.rglob("*.py"))
+    return {"bytes": sizes, "total": sum(sizes.values())}
+
+
+def cache_size(copy: Path) -> int:
+    """Bytes of numba's cache files under ``copy``."""
+    return sum(p.stat().st_size for p in copy.rglob("*.nb[ic]"))
+
+
 # ------------------------------------------------------------------ report
 def report(results: dict) -> str:
     lines = ["| command | cold wall (s) | cold CPU (s) | warm wall (s) | warm CPU (s) |",
@@ -216,10 +261,22 @@ def main(argv=None) -> int:
     p.add_argument("--warm", type=int, default=None, help="warm runs (median; default 3)")
     p.add_argument("--profile", action="store_true",
                    help="record numba's compilations of the cold runs")
+    p.add_argument("--size", action="store_true",
+                   help="only the install size (optform and its required dependencies)")
     p.add_argument("--child", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.child is not None:
         return child(args.child)
+    if args.size:
+        size = install_size()
+        if args.json:
+            print(json.dumps(size, indent=2))
+        else:
+            for name, b in sorted(size["bytes"].items(), key=lambda kv: -kv[1]):
+                print(f"{name:24s} {b / 1e6:8.1f} MB")
+            print(f"{'total':24s} {size['total'] / 1e6:8.1f} MB ({len(size['bytes'])} "
+                  "distributions)")
+        return 0
     warm = args.warm if args.warm is not None else (1 if args.quick else 3)
     names = [n.strip() for n in args.commands.split(",") if n.strip()]
     unknown = [n for n in names if n not in COMMANDS]

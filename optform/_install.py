@@ -41,7 +41,8 @@ from .sim import Scenario
 from .sim._kernel_triggered import CACHED_LOOPS
 from .sim._precompile import (
     entry_points,
-    loop_estimate,
+    estimate_seconds,
+    loop_kind,
     run_in_workers,
     say_compiling,
     short_run,
@@ -129,12 +130,11 @@ def _entries(kind: str, payload) -> list:
             if hasattr(f, "_cache") and getattr(f, "targetoptions", {}).get("inline") != "always"]
 
 
-def _estimate(kind: str, payload) -> float:
-    """CPU seconds a job compiles for on a cold cache (:data:`optform._jit.COMPILE_ESTIMATES`)."""
+def _kind(kind: str, payload) -> str:
+    """The key of a job's cost in :data:`optform._jit.COMPILE_ESTIMATES`."""
     if kind == "scenario":
-        return loop_estimate(payload)
-    return _jit.COMPILE_ESTIMATES["optform.analysis._counterexample" if kind == "certify"
-                                  else "optform.assignment"][1]
+        return loop_kind(payload)
+    return "optform.analysis._counterexample" if kind == "certify" else "optform.assignment"
 
 
 def _missing(jobs: list) -> list:
@@ -210,7 +210,8 @@ def precompile_installation(workers: int | None = None) -> PrecompileReport:
     missing = _missing(jobs)
     if missing:
         say_compiling("the event loops of every trigger rule and timetable, certify's replay "
-                      "and the assignment solvers", sum(_estimate(k, p) for k, p in missing),
+                      "and the assignment solvers",
+                      estimate_seconds([_kind(k, p) for k, p in missing], workers),
                       workers, len(jobs))
     outcomes, wall, cpu = run_in_workers(_job, jobs, workers)
     compiled = sum(o for o in outcomes if not isinstance(o, BaseException))

@@ -39,6 +39,7 @@ import stat
 import sys
 import tempfile
 import threading
+from dataclasses import dataclass
 
 from numba import njit as _numba_njit
 from numba.core import config as _numba_config
@@ -53,23 +54,60 @@ from numba.core.caching import (
     _SourceFileBackedLocatorMixin,
 )
 
-__all__ = ["njit", "COMPILE_ESTIMATES", "compile_notice", "compiled_count", "silence_notice",
-           "cache_report", "is_cached", "cache_folders"]
+__all__ = ["njit", "CompileCost", "COMPILE_ESTIMATES", "estimate", "compile_notice",
+           "compiled_count", "silence_notice", "cache_report", "is_cached", "cache_folders"]
 
-#: What numba compiles, by the module of the function compiled first (the one a
-#: Python call enters; it compiles what it calls), and the CPU seconds that takes on
-#: first use: medians measured by ``benchmarks/bench_coldstart.py --profile`` on the
-#: machine of ``benchmarks/README.md`` (2 shared cores). Only the notice uses them.
-COMPILE_ESTIMATES: dict[str, tuple[str, float]] = {
-    "optform.sim._kernel_triggered": ("the event loop of a self-triggered rule", 15.0),
-    "optform.sim._kernel": ("the event loop of a sampling timetable", 3.0),
-    "optform.sim._vcheck": ("the Lyapunov check", 2.0),
-    "optform.analysis._counterexample": ("the replay of a counterexample", 3.0),
-    "optform.comm._trigger": ("the trigger-time solver", 2.0),
-    "optform.assignment": ("an assignment solver", 4.0),
+@dataclass(frozen=True)
+class CompileCost:
+    """What numba compiles for one kind of optform code, and the CPU seconds it takes.
+
+    Attributes
+    ----------
+    what : str
+        What it is, as the notice says it.
+    first : float
+        CPU seconds for the first one a process compiles (with the helpers it shares
+        with the others of its kind).
+    further : float or None
+        CPU seconds for each further one of the kind in the same process (None: there
+        is one of the kind).
+    """
+
+    what: str
+    first: float
+    further: float | None = None
+
+    def seconds(self, count: int = 1, processes: int = 1) -> float:
+        """CPU seconds for ``count`` of the kind compiled in ``processes`` processes."""
+        firsts = min(max(count, 0), max(processes, 1))
+        return firsts * self.first + (count - firsts) * (self.further or self.first)
+
+
+#: What numba compiles, by the module of the function compiled first (the one a Python
+#: call enters; it compiles what it calls), with its cost: CPU seconds measured by
+#: ``benchmarks/bench_coldstart.py --profile`` (cold ``optform demo``, ``run`` and
+#: ``certify``; the machine of ``benchmarks/README.md``, 2 shared cores). Only the
+#: notice uses them.
+COMPILE_ESTIMATES: dict[str, CompileCost] = {
+    "optform.sim._kernel_triggered": CompileCost("the event loop of a self-triggered rule",
+                                                 12.5, 5.5),
+    "optform.sim._kernel": CompileCost("the event loop of a sampling timetable", 1.2),
+    "optform.assignment": CompileCost("the assignment solver", 6.0, 3.0),
+    "optform.analysis._counterexample": CompileCost("certify's replay of a run", 0.7),
+    "optform.sim._vcheck": CompileCost("the Lyapunov check", 0.5),
+    "optform.comm._trigger": CompileCost("the trigger-time solver", 0.5),
 }
-#: estimate for a module not in :data:`COMPILE_ESTIMATES` (s of CPU)
-DEFAULT_ESTIMATE = ("compiled code", 5.0)
+#: cost for a module not in :data:`COMPILE_ESTIMATES`
+DEFAULT_ESTIMATE = CompileCost("compiled code", 5.0)
+
+
+def estimate(module: str) -> CompileCost:
+    """The :class:`CompileCost` of the code of ``module`` (its package's, else the default)."""
+    for prefix, value in COMPILE_ESTIMATES.items():
+        if module == prefix or module.startswith(prefix + "."):
+            return value
+    return DEFAULT_ESTIMATE
+
 
 _lock = threading.Lock()
 _said = False  # the notice is printed once per process (a fork inherits it)
@@ -100,8 +138,9 @@ def njit(*args, **kwargs):
 
     if args and callable(args[0]) and len(args) == 1:
         return wrap(args[0])
-    if args:  # an explicit signature: numba compiles at decoration, no cache needed here
-        return _numba_njit(*args, cache=cache, **kwargs)
+    if args:
+        raise TypeError("optform._jit.njit takes no signature: numba compiles on first call "
+                        f"(got {args!r})")
     return wrap
 
 
@@ -345,13 +384,6 @@ def _say(line: str) -> None:
         pass
 
 
-def _estimate(module: str) -> tuple[str, float]:
-    for prefix, value in COMPILE_ESTIMATES.items():
-        if module == prefix or module.startswith(prefix + "."):
-            return value
-    return DEFAULT_ESTIMATE
-
-
 def where_text(cache) -> str:
     """Where ``cache`` (an optform numba cache) writes, as the notice says it."""
     path, why = cache.location()
@@ -390,12 +422,15 @@ def compile_notice(py_func=None, cache=None, *, what: str | None = None,
         if _said:
             return False
         _said = True
+    more = ""
     if what is None or seconds is None:
-        w, s = _estimate(getattr(py_func, "__module__", "") or "")
-        what = w if what is None else what
-        seconds = s if seconds is None else seconds
+        cost = estimate(getattr(py_func, "__module__", "") or "")
+        what = cost.what if what is None else what
+        seconds = cost.first if seconds is None else seconds
+        if cost.further is not None:
+            more = f", {cost.further:.0f} s more for each other one"
     where = where_text(cache) if cache is not None else "not cached"
-    _say(f"optform: numba compiles {what} on first use (about {seconds:.0f} s of CPU); "
+    _say(f"optform: numba compiles {what} on first use (about {seconds:.0f} s of CPU{more}); "
          f"{where}")
     return True
 

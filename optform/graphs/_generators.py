@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.spatial import cKDTree
 
 from .._registry import Registry, check_parameters
 from .._validation import as_float_array, check_bool, check_int, check_positive, make_rng
@@ -19,6 +18,15 @@ __all__ = [
 #: named topologies: ``named(name, n, **parameters)``, ``[topology] name = ...`` in
 #: scenario files, ``optform margins NAME``
 TOPOLOGIES = Registry("topology", key="name")
+
+
+def _kdtree(points):
+    """scipy's ``cKDTree`` of ``points``. scipy.spatial (and scipy.special with it) is
+    imported here, on first use, not with :mod:`optform.graphs`: about 0.1 s of the
+    start-up of every command that reads a topology."""
+    from scipy.spatial import cKDTree
+
+    return cKDTree(points)
 
 
 def _check_n(n, minimum: int = 1, name: str = "n") -> int:
@@ -89,7 +97,7 @@ def random_geometric(n: int, radius: float | None = None, *, dim: int = 2, rng=N
     radius = check_positive("radius", radius)
     for _ in range(max_tries):
         pts = gen.random((n, dim))
-        pairs = cKDTree(pts).query_pairs(radius, output_type="ndarray")
+        pairs = _kdtree(pts).query_pairs(radius, output_type="ndarray")
         g = Topology.from_edges(n, pairs, name=f"rgg{n}")
         if not connected or g.is_connected():
             return Topology(g.adjacency_sparse, name=g.name, positions=pts)
@@ -116,7 +124,7 @@ def k_nearest(n: int, k: int = 3, *, points=None, dim: int = 2, rng=None) -> Top
         if pts.shape[0] != n:
             raise InvalidParameterError(
                 f"points has {pts.shape[0]} rows: expected one per vehicle ({n})")
-    _, nn = cKDTree(pts).query(pts, k=k + 1)
+    _, nn = _kdtree(pts).query(pts, k=k + 1)
     rows = np.repeat(np.arange(n), k)
     cols = nn[:, 1:].ravel()
     a = sp.csr_array((np.ones(rows.size), (rows, cols)), shape=(n, n))

@@ -27,7 +27,7 @@ from ._kernel_triggered import CACHED_LOOPS
 from ._scenario import Scenario
 
 __all__ = ["precompile", "loops_cached", "entry_points", "short_run", "short_spec", "run_in_workers",
-           "say_compiling", "loop_estimate"]
+           "say_compiling", "loop_kind", "estimate_seconds"]
 
 
 def entry_points(scenario) -> list:
@@ -127,11 +127,18 @@ def say_compiling(what: str, seconds: float, workers: int | None, jobs: int) -> 
                         seconds=seconds, cache=getattr(probe, "_cache", None))
 
 
-def loop_estimate(spec: dict) -> float:
-    """CPU seconds numba takes to compile a scenario's loop (:data:`optform._jit.COMPILE_ESTIMATES`)."""
+def loop_kind(spec: dict) -> str:
+    """The module whose loop a scenario (as a dict) runs: the key of its cost in
+    :data:`optform._jit.COMPILE_ESTIMATES`."""
     rule = spec.get("communication", {}).get("model") == "self_triggered"
-    return _jit.COMPILE_ESTIMATES["optform.sim._kernel_triggered" if rule
-                                  else "optform.sim._kernel"][1]
+    return "optform.sim._kernel_triggered" if rule else "optform.sim._kernel"
+
+
+def estimate_seconds(kinds: list[str], workers: int | None) -> float:
+    """CPU seconds to compile the code of ``kinds`` (modules, one entry per job) in
+    ``workers`` processes (:meth:`optform._jit.CompileCost.seconds`)."""
+    n = workers or os.cpu_count() or 1
+    return sum(_jit.estimate(k).seconds(kinds.count(k), n) for k in set(kinds))
 
 
 def precompile(scenarios, *, workers: int | None = None, horizon: float = 1.0) -> float:
@@ -169,6 +176,7 @@ def precompile(scenarios, *, workers: int | None = None, horizon: float = 1.0) -
     todo = [(sc, spec) for sc, spec in todo if not loops_cached([sc])]
     if todo:
         say_compiling(f"the event loops of {len(todo)} scenario(s)",
-                      sum(loop_estimate(spec) for _, spec in todo), workers, len(todo))
+                      estimate_seconds([loop_kind(spec) for _, spec in todo], workers),
+                      workers, len(todo))
         run_in_workers(short_run, [spec for _, spec in todo], workers)
     return time.perf_counter() - t0
