@@ -38,7 +38,9 @@ CASES = {
     "optform --help": "import sys; from optform.cli import main; sys.exit(main(['--help']))",
     "optform margins --help":
         "import sys; from optform.cli import main; sys.exit(main(['margins', '--help']))",
-    "import optform.analysis, optform.sweep (old parser)": "import optform.analysis, optform.sweep",
+    # every name of optform.analysis (which loads them on first use since issue 25)
+    "import optform.analysis, optform.sweep (old parser)":
+        "from optform.analysis import *; import optform.sweep",
 }
 
 

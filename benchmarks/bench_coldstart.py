@@ -1,7 +1,8 @@
 """Cold start (issue 25): what a new user waits for, per command, from a copy without caches.
 
 For each command (``optform demo``, ``optform run examples/self_triggered.toml``,
-``optform certify --rule dfj --topology path --n 4``) the source tree (``optform/``,
+``optform certify --rule dfj --topology path --n 4``, and ``optform precompile``, which
+compiles everything the others do) the source tree (``optform/``,
 ``studies/``, ``examples/``, ``pyproject.toml``) is copied into a fresh temporary
 folder without any ``__pycache__`` (so without numba's cache), and the command is run
 there in a child process of this interpreter (``PYTHONPATH`` = the copy, numba's
@@ -49,6 +50,8 @@ COMMANDS = {
     "run": ["run", "examples/self_triggered.toml", "--out", "out/run"],
     "certify": ["certify", "--rule", "dfj", "--topology", "path", "--n", "4",
                 "--out", "out/certify"],
+    # what whoever installs for others runs once: everything the commands compile
+    "precompile": ["precompile", "--out", "out/precompile"],
 }
 
 
@@ -121,6 +124,7 @@ def measure(name: str, argv: list[str], warm: int, profile: bool) -> dict:
 def child(argv: list[str]) -> int:
     """Run ``optform ARGV`` here with numba's compile events logged (``--profile``)."""
     log_path = os.environ["OPTFORM_BENCH_COMPILE_LOG"]
+    main_pid = os.getpid()  # forked workers inherit it, and have another pid
     from numba.core import event
 
     class Recorder(event.Listener):
@@ -136,7 +140,7 @@ def child(argv: list[str]) -> int:
             c0, w0 = self.stack.pop()
             d = ev.data["dispatcher"]
             py = getattr(d, "py_func", None)
-            row = {"pid": os.getpid(), "depth": len(self.stack),
+            row = {"pid": os.getpid(), "main": os.getpid() == main_pid, "depth": len(self.stack),
                    "module": getattr(py, "__module__", "?"),
                    "function": getattr(py, "__qualname__", str(d)),
                    "args": str(ev.data.get("args")), "cpu": time.process_time() - c0,
@@ -168,9 +172,10 @@ def compile_table(log: Path) -> dict:
     table: dict[str, dict] = {}
     for r in rows:
         key = f"{r['module']}.{r['function']}"
-        t = table.setdefault(key, {"specialisations": 0, "cpu_inclusive": 0.0,
+        t = table.setdefault(key, {"specialisations": 0, "in_workers": 0, "cpu_inclusive": 0.0,
                                    "cpu_exclusive": 0.0, "top_level": 0, "each": []})
         t["specialisations"] += 1
+        t["in_workers"] += not r.get("main", True)
         t["cpu_exclusive"] += r["excl"]
         if r["depth"] == 0:
             t["top_level"] += 1
@@ -241,14 +246,15 @@ def report(results: dict) -> str:
         if comp:
             lines.append(f"{name}: numba compiled for {comp['total_cpu']:.1f} s of CPU in "
                          f"{comp['processes']} process(es)")
-            lines.append("| function | specialisations | top-level | CPU exclusive (s) | "
-                         "CPU inclusive, top-level (s) |")
+            lines.append("| function | specialisations (in workers) | top-level | "
+                         "CPU exclusive (s) | CPU inclusive, top-level (s) |")
             lines.append("|---|---|---|---|---|")
             for fn, t in comp["functions"].items():
                 if t["cpu_exclusive"] < 0.05 and t["cpu_inclusive"] < 0.05:
                     continue
-                lines.append(f"| `{fn}` | {t['specialisations']} | {t['top_level']} | "
-                             f"{t['cpu_exclusive']:.2f} | {t['cpu_inclusive']:.2f} |")
+                lines.append(f"| `{fn}` | {t['specialisations']} ({t['in_workers']}) | "
+                             f"{t['top_level']} | {t['cpu_exclusive']:.2f} | "
+                             f"{t['cpu_inclusive']:.2f} |")
     return "\n".join(lines)
 
 

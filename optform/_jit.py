@@ -69,8 +69,8 @@ class CompileCost:
         CPU seconds for the first one a process compiles (with the helpers it shares
         with the others of its kind).
     further : float or None
-        CPU seconds for each further one of the kind in the same process (None: there
-        is one of the kind).
+        CPU seconds for each further one of the kind in the same process (None: as
+        much as the first; 0: the same code, loaded from the cache).
     """
 
     what: str
@@ -80,7 +80,8 @@ class CompileCost:
     def seconds(self, count: int = 1, processes: int = 1) -> float:
         """CPU seconds for ``count`` of the kind compiled in ``processes`` processes."""
         firsts = min(max(count, 0), max(processes, 1))
-        return firsts * self.first + (count - firsts) * (self.further or self.first)
+        each = self.first if self.further is None else self.further
+        return firsts * self.first + (count - firsts) * each
 
 
 #: What numba compiles, by the module of the function compiled first (the one a Python
@@ -92,7 +93,7 @@ COMPILE_ESTIMATES: dict[str, CompileCost] = {
     "optform.sim._kernel_triggered": CompileCost("the event loop of a self-triggered rule",
                                                  12.5, 5.5),
     "optform.sim._kernel": CompileCost("the event loop of a sampling timetable", 1.2),
-    "optform.assignment": CompileCost("the assignment solver", 6.0, 3.0),
+    "optform.assignment": CompileCost("the assignment solver", 7.0, 0.0),
     "optform.analysis._counterexample": CompileCost("certify's replay of a run", 0.7),
     "optform.sim._vcheck": CompileCost("the Lyapunov check", 0.5),
     "optform.comm._trigger": CompileCost("the trigger-time solver", 0.5),
@@ -427,7 +428,7 @@ def compile_notice(py_func=None, cache=None, *, what: str | None = None,
         cost = estimate(getattr(py_func, "__module__", "") or "")
         what = cost.what if what is None else what
         seconds = cost.first if seconds is None else seconds
-        if cost.further is not None:
+        if cost.further:
             more = f", {cost.further:.0f} s more for each other one"
     where = where_text(cache) if cache is not None else "not cached"
     _say(f"optform: numba compiles {what} on first use (about {seconds:.0f} s of CPU{more}); "

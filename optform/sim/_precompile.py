@@ -175,8 +175,9 @@ def precompile(scenarios, *, workers: int | None = None, horizon: float = 1.0) -
     todo = [(sc, short_spec(sc, horizon)) for sc in scenarios]
     todo = [(sc, spec) for sc, spec in todo if not loops_cached([sc])]
     if todo:
+        kinds = [loop_kind(spec) for _, spec in todo]
+        kinds += ["optform.assignment" for _, spec in todo if spec.get("assignment")]
         say_compiling(f"the event loops of {len(todo)} scenario(s)",
-                      estimate_seconds([loop_kind(spec) for _, spec in todo], workers),
-                      workers, len(todo))
+                      estimate_seconds(kinds, workers), workers, len(todo))
         run_in_workers(short_run, [spec for _, spec in todo], workers)
     return time.perf_counter() - t0
