@@ -17,12 +17,14 @@ is warmed by another.
 ``numba:compile`` events, in the command's process and in its workers): per compiled
 function the number of type specialisations and the CPU seconds each took, inclusive
 (with the functions it compiles) and exclusive (without them). That is where a cold
-start goes.
+start goes. With ``--serial`` the cold run is told there is one CPU, so the demo
+compiles its loops in a single worker and every function compiles once (the figures
+of one process; the wall time is then not the user's).
 
 Run::
 
     python benchmarks/bench_coldstart.py [--quick] [--json] [--commands demo,run,certify]
-        [--warm 3] [--profile]
+        [--warm 3] [--profile [--serial]] [--size]
 
 ``--quick`` runs ``optform demo --quick`` (30 s horizon) and one warm run.
 """
@@ -67,13 +69,16 @@ def fresh_copy(dest: Path) -> Path:
     return dest
 
 
-def child_env(copy: Path, home: Path, profile: Path | None = None) -> dict:
+def child_env(copy: Path, home: Path, profile: Path | None = None,
+              serial: bool = False) -> dict:
     env = {k: v for k, v in os.environ.items()
            if not k.startswith("NUMBA_") and k not in ("PYTHONPATH", "XDG_CACHE_HOME")}
     env["PYTHONPATH"] = str(copy)
     env["HOME"] = str(home)
     if profile is not None:
         env["OPTFORM_BENCH_COMPILE_LOG"] = str(profile)
+        if serial:
+            env["OPTFORM_BENCH_ONE_CPU"] = "1"
     return env
 
 
@@ -98,16 +103,17 @@ def optform_argv(args: list[str], profile: bool) -> list[str]:
             "sys.exit(main(sys.argv[1:]))", *args]
 
 
-def measure(name: str, argv: list[str], warm: int, profile: bool) -> dict:
+def measure(name: str, argv: list[str], warm: int, profile: bool, serial: bool = False) -> dict:
     with tempfile.TemporaryDirectory(prefix="optform-coldstart-") as tmp:
         tmp = Path(tmp)
         copy = fresh_copy(tmp / "src")
         home = tmp / "home"
         home.mkdir()
         log = tmp / "compile.jsonl" if profile else None
-        env = child_env(copy, home, log)
+        env = child_env(copy, home, log, serial)
         cold = timed(optform_argv(argv, profile), copy, env)
         env.pop("OPTFORM_BENCH_COMPILE_LOG", None)
+        env.pop("OPTFORM_BENCH_ONE_CPU", None)
         warms = [timed(optform_argv(argv, False), copy, env) for _ in range(warm)]
         out = {"command": "optform " + " ".join(argv), "cold": cold,
                "cache_bytes": cache_size(copy),
@@ -149,6 +155,10 @@ def child(argv: list[str]) -> int:
                 f.write(json.dumps(row) + "\n")
 
     event.register("numba:compile", Recorder())
+    if os.environ.get("OPTFORM_BENCH_ONE_CPU"):
+        # --serial: the demo's precompile then uses one worker, so each function
+        # compiles once (what a single compiled loop would be folded from)
+        os.cpu_count = lambda: 1
     from optform.cli import main
 
     return main(argv)
@@ -173,7 +183,10 @@ def compile_table(log: Path) -> dict:
     for r in rows:
         key = f"{r['module']}.{r['function']}"
         t = table.setdefault(key, {"specialisations": 0, "in_workers": 0, "cpu_inclusive": 0.0,
-                                   "cpu_exclusive": 0.0, "top_level": 0, "each": []})
+                                   "cpu_exclusive": 0.0, "top_level": 0, "each": [],
+                                   "signatures": []})
+        if r["args"] not in t["signatures"]:
+            t["signatures"].append(r["args"])
         t["specialisations"] += 1
         t["in_workers"] += not r.get("main", True)
         t["cpu_exclusive"] += r["excl"]
@@ -267,6 +280,9 @@ def main(argv=None) -> int:
     p.add_argument("--warm", type=int, default=None, help="warm runs (median; default 3)")
     p.add_argument("--profile", action="store_true",
                    help="record numba's compilations of the cold runs")
+    p.add_argument("--serial", action="store_true",
+                   help="with --profile: the cold run sees one CPU (the demo precompiles in "
+                   "one worker), so each function compiles once")
     p.add_argument("--size", action="store_true",
                    help="only the install size (optform and its required dependencies)")
     p.add_argument("--child", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
@@ -292,7 +308,7 @@ def main(argv=None) -> int:
     for name in names:
         argv_ = list(COMMANDS[name]) + (["--quick"] if args.quick and name == "demo" else [])
         print(f"[coldstart] {name}: cold, then {warm} warm ...", file=sys.stderr, flush=True)
-        results[name] = measure(name, argv_, warm, args.profile)
+        results[name] = measure(name, argv_, warm, args.profile, args.serial)
         r = results[name]
         print(f"[coldstart] {name}: cold {r['cold']['wall']:.1f} s wall / {r['cold']['cpu']:.1f} s "
               f"CPU, warm {r['warm']['wall']:.2f} s / {r['warm']['cpu']:.2f} s", file=sys.stderr,

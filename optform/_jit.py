@@ -41,18 +41,32 @@ import tempfile
 import threading
 from dataclasses import dataclass
 
+import numba
 from numba import njit as _numba_njit
+from numba.core import caching as _caching
 from numba.core import config as _numba_config
 from numba.core.caching import (
     CompileResultCacheImpl,
     FunctionCache,
     IndexDataCacheFile,
-    InTreeCacheLocator,
-    UserProvidedCacheLocator,
-    UserWideCacheLocator,
     _CacheLocator,
     _SourceFileBackedLocatorMixin,
 )
+
+
+def _numba_class(name: str):
+    """A class of :mod:`numba.core.caching` by its name in this numba (the locators are
+    public since numba 0.6x; before, their names start with an underscore)."""
+    for n in (name, "_" + name):
+        if hasattr(_caching, n):
+            return getattr(_caching, n)
+    raise RuntimeError(f"numba {numba.__version__} has no {name} in numba.core.caching: "
+                       "optform needs numba >= 0.59")
+
+
+InTreeCacheLocator = _numba_class("InTreeCacheLocator")
+UserProvidedCacheLocator = _numba_class("UserProvidedCacheLocator")
+UserWideCacheLocator = _numba_class("UserWideCacheLocator")
 
 __all__ = ["njit", "CompileCost", "COMPILE_ESTIMATES", "estimate", "compile_notice",
            "compiled_count", "silence_notice", "cache_report", "is_cached", "cache_folders"]
