@@ -13,7 +13,6 @@ cache that the calling process then loads. ``optform precompile``
 from __future__ import annotations
 
 import os
-import resource
 import sys
 import time
 import warnings
@@ -92,14 +91,14 @@ def run_in_workers(fn, payloads: list, workers: int | None):
     outcomes : list
         ``fn``'s value, or the exception it raised, per payload.
     wall, cpu : float
-        Wall time and the workers' CPU time (s).
+        Wall time and the workers' CPU time (s; NaN without :mod:`resource`).
     """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     n = check_int("workers", workers, minimum=1) if workers is not None else (os.cpu_count() or 1)
     method = "fork" if sys.platform.startswith("linux") else "spawn"
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    before = _children_cpu()
     t0 = time.perf_counter()
     outcomes = []
     said = _jit.silence_notice(True)
@@ -113,9 +112,18 @@ def run_in_workers(fn, payloads: list, workers: int | None):
                     outcomes.append(exc)
     finally:
         _jit.silence_notice(said)
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return outcomes, time.perf_counter() - t0, cpu
+    return outcomes, time.perf_counter() - t0, _children_cpu() - before
+
+
+def _children_cpu() -> float:
+    """User + system seconds of the finished child processes (NaN where the platform
+    does not say: no :mod:`resource` module)."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - Windows
+        return float("nan")
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
 
 
 def say_compiling(what: str, seconds: float, workers: int | None, jobs: int) -> None:
@@ -172,12 +180,14 @@ def precompile(scenarios, *, workers: int | None = None, horizon: float = 1.0) -
     process when it first runs, as without :func:`precompile`.
     """
     t0 = time.perf_counter()
-    todo = [(sc, short_spec(sc, horizon)) for sc in scenarios]
-    todo = [(sc, spec) for sc, spec in todo if not loops_cached([sc])]
-    if todo:
-        kinds = [loop_kind(spec) for _, spec in todo]
-        kinds += ["optform.assignment" for _, spec in todo if spec.get("assignment")]
-        say_compiling(f"the event loops of {len(todo)} scenario(s)",
-                      estimate_seconds(kinds, workers), workers, len(todo))
-        run_in_workers(short_run, [spec for _, spec in todo], workers)
+    check_positive("horizon", horizon)
+    if workers is not None:
+        check_int("workers", workers, minimum=1)
+    specs = [short_spec(sc, horizon) for sc in scenarios if not loops_cached([sc])]
+    if specs:
+        kinds = [loop_kind(spec) for spec in specs]
+        kinds += ["optform.assignment" for spec in specs if spec.get("assignment")]
+        say_compiling(f"the event loops of {len(specs)} scenario(s)",
+                      estimate_seconds(kinds, workers), workers, len(specs))
+        run_in_workers(short_run, specs, workers)
     return time.perf_counter() - t0

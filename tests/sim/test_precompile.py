@@ -75,3 +75,14 @@ def test_installation_jobs_cover_every_cached_loop():
              for f in _install._entries(kind, spec)}
     assert set(CACHED_LOOPS.values()) | {optform.sim._kernel.run_timetable} == loops
     assert {kind for kind, _ in jobs} == {"scenario", "certify", "assignment"}
+
+
+def test_bad_arguments_are_refused_before_anything_runs():
+    import pytest
+
+    from optform.errors import InvalidParameterError
+
+    with pytest.raises(InvalidParameterError, match="workers"):
+        precompile([_sc(DFJ())], workers=0)
+    with pytest.raises(InvalidParameterError, match="horizon"):
+        precompile([], horizon=-1.0)
