@@ -247,8 +247,12 @@ def test_optform_run_from_a_read_only_install_with_a_read_only_home(tmp_path, re
     notes = [ln for ln in r.stderr.splitlines() if ln.startswith("optform: ")]
     assert len(notes) == 1 and str(tmp / f"optform-numba-{os.getuid()}") in notes[0], r.stderr
     assert "not writable: " + str(site / "optform") in notes[0]
-    readonly(tmp)
     r = _optform(site, home, tmp, tmp_path, "run", toml, "--no-plot", "--out", str(out / "b"))
+    assert r.returncode == 0 and "numba compiles" not in r.stderr, r.stderr  # loaded from tmp
+    tmp2 = tmp_path / "tmp2"  # a temporary directory that is read-only too
+    tmp2.mkdir()
+    readonly(tmp2)
+    r = _optform(site, home, tmp2, tmp_path, "run", toml, "--no-plot", "--out", str(out / "c"))
     assert r.returncode == 0, r.stderr
     assert "not cached (no writable folder" in r.stderr
 

@@ -23,14 +23,14 @@
 * :func:`compare_schedules`: rules against common / individual periods tuned to the
   same error, each verdict from :func:`certify_trigger`.
 
-Each name is imported from its module on first use (:func:`__getattr__`), so that a
+Each name is imported from its module on first use (:mod:`optform._lazy`), so that a
 command loads what it needs only: ``optform margins`` neither numba nor the engine,
 ``optform certify`` not CasADi.
 """
 
 from __future__ import annotations
 
-import importlib
+from .._lazy import lazy_names
 
 #: module of this package -> the public names it defines (``__all__`` in this order)
 _MODULES = {
@@ -57,18 +57,4 @@ _MODULES = {
     # public so that tests and users need no private module (issue 13 item 6)
     "_counterexample": ("scenario_to_toml",),
 }
-_EXPORTS = {name: module for module, names in _MODULES.items() for name in names}
-
-__all__ = list(_EXPORTS)
-
-
-def __getattr__(name: str):
-    if name not in _EXPORTS:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__, __all__ = lazy_names(__name__, _MODULES, globals())

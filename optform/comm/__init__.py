@@ -7,15 +7,14 @@ last-surfacing formula that corrects [P] eqs 1-2; the self-triggered rules
 :class:`CorrectedRule`) are :class:`SampledModel` strategies too, with a shared
 :class:`Clamp`.
 
-Each name is imported from its module on first use (:func:`__getattr__`): the
+Each name is imported from its module on first use (:mod:`optform._lazy`): the
 trigger rules (and numba, which compiles their kernels) load when a rule is first
 asked for, not with the periodic models.
 """
 
 from __future__ import annotations
 
-import importlib
-
+from .._lazy import lazy_names
 from ._models import COMMUNICATION_MODELS
 
 COMMUNICATION_MODELS.register_lazy("self_triggered", "optform.comm._rules:self_triggered")
@@ -33,18 +32,4 @@ _MODULES = {
                "CLAMP_NONE", "CLAMP_MIN", "CLAMP_MAX", "CLAMP_BREAK", "TAU_MAX_FACTOR",
                "TAU_MIN_FRACTION", "DEADBAND_HYSTERESIS"),
 }
-_EXPORTS = {name: module for module, names in _MODULES.items() for name in names}
-
-__all__ = list(_EXPORTS)
-
-
-def __getattr__(name: str):
-    if name not in _EXPORTS:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__, __all__ = lazy_names(__name__, _MODULES, globals())
