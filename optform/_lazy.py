@@ -10,6 +10,7 @@ margins`` loads neither numba nor the engine.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 
 __all__ = ["lazy_names"]
 
@@ -31,8 +32,8 @@ def lazy_names(package: str, modules: dict[str, tuple[str, ...]], namespace: dic
     Returns
     -------
     __getattr__ : callable
-        ``__getattr__(name)``: the name imported from its module; AttributeError for a
-        name no module defines.
+        ``__getattr__(name)``: the name imported from its module (or the submodule
+        ``name``); AttributeError for anything else.
     __dir__ : callable
         The names the package has and will have.
     __all__ : list of str
@@ -40,9 +41,13 @@ def lazy_names(package: str, modules: dict[str, tuple[str, ...]], namespace: dic
     exports = {name: module for module, names in modules.items() for name in names}
 
     def __getattr__(name: str):
-        if name not in exports:
+        if name in exports:
+            value = getattr(importlib.import_module(f".{exports[name]}", package), name)
+        elif not name.startswith("__") and importlib.util.find_spec(f"{package}.{name}"):
+            # a submodule, as an eager package had it: ``optform.sim._engine``
+            value = importlib.import_module(f".{name}", package)
+        else:
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
-        value = getattr(importlib.import_module(f".{exports[name]}", package), name)
         namespace[name] = value
         return value
 
