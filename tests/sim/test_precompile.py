@@ -16,7 +16,7 @@ def _sc(comm, horizon=5.0):
                             initial=[3.0, -1.0, 2.0, 0.5], communication=comm, horizon=horizon)
 
 
-def test_precompile_runs_short_copies_and_the_runs_are_unchanged():
+def test_precompile_leaves_the_runs_unchanged():
     sc = _sc(DFJ())
     before = optform.simulate(sc, progress=False)  # compiled (or loaded) here: now cached
     assert loops_cached([sc]) and loops_cached()
