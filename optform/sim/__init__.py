@@ -1,11 +1,21 @@
-"""The exact event-driven engine, scenarios and results (docs/corrections.md, D7)."""
+"""The exact event-driven engine, scenarios and results (docs/corrections.md, D7).
 
-from ._engine import simulate
-from ._precompile import loops_cached, precompile
-from ._result import STATS_SCHEMA, EventTable, Result
-from ._scenario import Scenario, load_scenario
-from ._state import EngineState
-from ._vcheck import lyapunov_audit
+Each name is imported from its module on first use (:mod:`optform._lazy`): building a
+:class:`Scenario` or reading a :class:`Result` does not load the engine and its
+compiled loops (numba, ``scipy.linalg``); :func:`simulate` does.
+"""
 
-__all__ = ["simulate", "Scenario", "load_scenario", "Result", "EventTable", "EngineState",
-           "lyapunov_audit", "STATS_SCHEMA", "precompile", "loops_cached"]
+from __future__ import annotations
+
+from .._lazy import lazy_names
+
+#: module of this package -> the public names it defines (``__all__`` in this order)
+_MODULES = {
+    "_engine": ("simulate",),
+    "_scenario": ("Scenario", "load_scenario"),
+    "_result": ("Result", "EventTable", "STATS_SCHEMA"),
+    "_state": ("EngineState",),
+    "_vcheck": ("lyapunov_audit",),
+    "_precompile": ("precompile", "loops_cached"),
+}
+__getattr__, __dir__, __all__ = lazy_names(__name__, _MODULES, globals())
