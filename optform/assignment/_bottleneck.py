@@ -265,10 +265,12 @@ def _tiebreak(n, m, rows, cols, c):
 
     Costs are normalised per row (row minima subtracted, a power-of-two scale)
     before the sparse shortest augmenting path solver; the answer is certified
-    by the reduced costs of the graph's edges. Returns ``(col4row, certified gap
-    bound in cost units)``.
+    by the reduced costs of the graph's edges, with the rounding of the
+    normalisation and of the reduced costs bounded as in
+    :func:`._certify.scan_certificate` and the acceptance rule of
+    :mod:`._certify`. Returns ``(col4row, certificate)`` (cost units).
     """
-    from ._certify import assess
+    from ._certify import FLOAT_UNIT, decide, floor_weight, rectangular_terms
     from ._sparse import _augmenting_row_reduction, _row_reduce, sap_sparse
 
     order = np.lexsort((cols, rows))  # the edges are distinct pairs: CSR order
@@ -297,12 +299,26 @@ def _tiebreak(n, m, rows, cols, c):
     if sap_sparse(n, m, indptr, c2, data, u, v, col4row, row4col, stuck):  # pragma: no cover
         raise InfeasibleError("cost matrix is infeasible: no full matching at the bottleneck")
     rr = data - u[r2] - v[c2]
-    # the matched edge of each row
+    # rigorous row bound over the graph's edges: sum_i max(0, r_i,c(i) - min_{j != c(i)} r_ij),
+    # each reduced cost widened by its rounding (two in the normalisation, two in r)
+    cm = np.abs(cmin[c2]) * sigma if n == m else 0.0
+    x = 3.0 * np.abs(data) + np.abs(u[r2]) + cm + np.abs(rr)
+    err = FLOAT_UNIT * x + np.where(x > 0.0, 2.0 ** -1073, 0.0)
     mk = np.searchsorted(keys, np.arange(n) * m + col4row)
-    b = data[mk]
-    bound, _, _ = assess(n, m, b, b - u - v[col4row], v, col4row, float(rr.min()),
-                         max(float(data.max()) if data.size else 0.0, 1e-300))
-    return col4row, bound / sigma
+    t = rr - err
+    t[mk] = _INF
+    lo = np.full(n, _INF)
+    np.minimum.at(lo, r2, t)
+    lo = lo - 2.0 * FLOAT_UNIT * np.abs(np.where(np.isfinite(lo), lo, 0.0))
+    hi = rr[mk] + err[mk]
+    d = np.maximum(hi - lo, 0.0)
+    d = np.where(d > 0.0, d + 2.0 ** -1073, 0.0)
+    gap = float(np.sum(d)) * (1.0 + 4.0 * (n + 4) * FLOAT_UNIT)
+    gap += rectangular_terms(v, col4row, n, m)
+    used = cc[mk]
+    cert = decide(gap, float(np.sum(data[mk])), float(np.sum(err[mk])), float(np.sum(used)),
+                  float(np.sum(np.abs(used))), sigma, 1.0, "float64", floor_weight(True))
+    return col4row, cert
 
 
 def _solve(n, m, cand, exact_set, tiebreak_costs):
@@ -331,8 +347,10 @@ def _solve(n, m, cand, exact_set, tiebreak_costs):
     if t is None:
         raise InfeasibleError("cost matrix is infeasible: forbidden pairs leave no full matching")
     keep = d2 <= t
-    col4row, gap = _tiebreak(n, m, r2[keep], c2[keep], tiebreak_costs(r2[keep], c2[keep], d2[keep]))
-    info["tiebreak_gap_bound"] = gap
+    col4row, cert = _tiebreak(n, m, r2[keep], c2[keep],
+                              tiebreak_costs(r2[keep], c2[keep], d2[keep]))
+    info["tiebreak_gap_bound"] = cert.bound
+    info["tiebreak_certified"] = cert.ok
     info["threshold"] = t
     return col4row, t, info
 

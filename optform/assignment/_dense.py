@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._certify import bound_core, dense_scan
+from ._certify import ENTRY_FLOOR, FLOAT_UNIT, decide_core, scan_certificate
 from ._normalize import _col_pass, _spread_greedy, bval, pow2_scale
 
 __all__ = ["dense_sap", "repair", "row_duals", "small_solve"]
@@ -284,19 +284,31 @@ def repair(prob, col4row, v):
 
 
 @njit(cache=True)
+def zero_total(a, sp, u0, v0, col4row):
+    """Every matched reduced entry ``(sp a - u0) - v0`` is exactly 0 (real rows)."""
+    for i in range(a.shape[0]):
+        j = col4row[i]
+        if (sp * a[i, j] - u0[i]) - v0[j] != 0.0:
+            return False
+    return True
+
+
+@njit(cache=True)
 def small_solve(a, sgn, transposed):
     """The whole ``auto`` path for a small finite matrix in one compiled call.
 
     The same kernels as the general path (:mod:`._normalize`'s column pass and
     greedy zero matching, :func:`dense_arr`, :func:`dense_sap`,
-    :mod:`._certify`'s scan and bound), without the Python between them: about 2 us of overhead instead
-    of 60-90 us at N = 8. ``a`` is ``(n, m)``, ``n <= m``, C-contiguous (the
-    caller's matrix transposed if ``transposed``). Returns
-    ``(row_ind, col_ind, status, bound, scale)`` in the caller's orientation,
-    bound and scale in cost units; status 0 solved and certified; 1 NaN or the
-    wrong infinity; 2 a forbidden pair or an entry near overflow; 3 not
-    certified (the general path handles all of those: feasibility check,
-    pre-scale, messages).
+    :mod:`._certify`'s scan and acceptance rule), without the Python between
+    them: about 2 us of overhead instead of 60-90 us at N = 8. ``a`` is
+    ``(n, m)``, ``n <= m``, C-contiguous (the caller's matrix transposed if
+    ``transposed``). Returns ``(row_ind, col_ind, status, bound, tolerance,
+    scale)`` in the caller's orientation, bound, tolerance and scale in cost
+    units; status 0 solved and certified by the float64 bound, 4 solved with
+    gap exactly 0 (exact row reductions, every matched reduced entry 0); 1 NaN
+    or the wrong infinity; 2 a forbidden pair or an entry near overflow; 3 not
+    certified (the general path handles 1-3: feasibility check, pre-scale,
+    exact fallbacks, messages).
     """
     n, m = a.shape
     col4row = np.full(n, -1, np.int64)
@@ -307,32 +319,41 @@ def small_solve(a, sgn, transposed):
         for j in range(m):
             x = sgn * a[i, j]
             if not (x > -_INF and x < _INF):
-                return rows, col4row, (1 if (x != x or x == -_INF) else 2), 0.0, 0.0
+                return rows, col4row, (1 if (x != x or x == -_INF) else 2), 0.0, 0.0, 0.0
             if abs(x) >= 2.0 ** 1020:
-                return rows, col4row, 2, 0.0, 0.0
+                return rows, col4row, 2, 0.0, 0.0, 0.0
             mn = min(mn, x)
         u0[i] = mn
+    exact = True
     if n == m:
-        v0, _ = _col_pass(a, sgn, u0)
+        v0, _, exact = _col_pass(a, sgn, u0)
     else:
         v0 = np.zeros(m)
     row4col = np.full(m, -1, np.int64)
-    spread, _, _ = _spread_greedy(a, sgn, u0, v0, col4row, row4col)
+    spread, _, matched = _spread_greedy(a, sgn, u0, v0, col4row, row4col)
     sigma = pow2_scale(spread)
     u = np.zeros(n)
     v = np.zeros(m)
-    dense_arr(a, sgn, u0, v0, sigma, u, v, col4row, row4col, 2)
-    dense_sap(a, sgn, u0, v0, sigma, u, v, col4row, row4col)
-    min_r = dense_scan(a, sgn, u0, v0, sigma, u, v, -_INF, 1, _INF)[3]
-    bm = np.empty(n)
-    rm = np.empty(n)
-    for i in range(n):
-        j = col4row[i]
-        bm[i] = bval(a[i, j], sgn, u0[i], v0[j], sigma)
-        rm[i] = bm[i] - u[i] - v[j]
-    bound, total, ok = bound_core(n, m, bm, rm, v, col4row, min_r, spread * sigma)
+    if matched < n:
+        dense_arr(a, sgn, u0, v0, sigma, u, v, col4row, row4col, 2)
+        dense_sap(a, sgn, u0, v0, sigma, u, v, col4row, row4col)
+    if exact and zero_total(a, sgn, u0, v0, col4row):
+        # every exact reduced entry is >= 0 and these are 0: optimal, gap exactly 0
+        if transposed:
+            order = np.argsort(col4row, kind="mergesort")
+            return col4row[order], rows[order], 4, 0.0, 0.0, spread
+        return rows, col4row, 4, 0.0, 0.0, spread
+    out = scan_certificate(a, sgn, u0, v0, sigma, u, v, col4row, -_INF, 1, _INF)
+    gap = out[5]
+    if n < m:
+        extra = 0.0
+        for j in range(m):
+            extra += max(v[j], 0.0) if row4col[j] >= 0 else max(-v[j], 0.0)
+        gap += extra * (1.0 + 4.0 * (m + 2) * FLOAT_UNIT)
+    ok, bound, tol, _ = decide_core(gap, out[6], out[7], out[8], out[9], sigma, sgn,
+                                    ENTRY_FLOOR)
     status = 0 if ok else 3
     if transposed:
         order = np.argsort(col4row, kind="mergesort")
-        return col4row[order], rows[order], status, bound / sigma, spread
-    return rows, col4row, status, bound / sigma, spread
+        return col4row[order], rows[order], status, bound, tol, spread
+    return rows, col4row, status, bound, tol, spread

@@ -149,8 +149,13 @@ class AssignmentLP:
     last_q : (E,) array
         The last LP solution ``Q`` on the allowed pairs (before rounding).
     last_certificate : dict
-        ``gap_bound`` (normalised units), ``certified``, ``polished`` (the
-        exact phase changed the rounded answer), ``released`` (rows it re-assigned).
+        ``gap_bound`` and ``tolerance`` (cost units), ``certified``,
+        ``verification``, ``polished`` (the exact phase changed the rounded
+        answer, or chose the diagonal's matching among the optimal ones),
+        ``released`` (rows it re-assigned).
+    last_duals : (u, v)
+        The certified duals of the last solve (normalised units; ``u`` padded
+        with dummy rows when rectangular).
 
     Notes
     -----
@@ -226,10 +231,12 @@ class AssignmentLP:
             a = np.where(self.mask, a, np.inf)
         prob = normalise(a)
         col4row = self.solve_normalised(prob)[0]
-        return np.arange(self.n), col4row
+        return np.arange(self.n), col4row[:self.n]
 
     def solve_normalised(self, prob):
-        """Solve a Normalised problem of this shape: ``(col4row, bound, certified, polished)``.
+        """Solve a Normalised problem of this shape: ``(col4row, certificate, polished)``
+        (``col4row`` padded with dummy rows when rectangular; the duals are
+        ``last_duals``).
 
         Raises SolverError when the solver does not return an optimal status
         (the caller, :func:`lp_assignment`, then answers exactly by other means).
@@ -254,17 +261,19 @@ class AssignmentLP:
             q, vdual, inner, t1 = self._run_cvxpy(c)
         t2 = time.perf_counter()
         col4row = _round_on_support(self.n, self.m, self.rows, self.cols, q, c)
-        col4row, bound, ok, polished, released = _certify_and_polish(prob, col4row, vdual)
+        full, u, v, cert, polished, released = _certify_and_polish(prob, col4row, vdual)
         t3 = time.perf_counter()
         self.last_q = q
         self.last_objective = float(c @ q)
-        self.last_certificate = {"gap_bound": bound, "certified": ok, "polished": polished,
-                                 "released": released}
+        self.last_duals = (u, v)
+        self.last_certificate = {"gap_bound": cert.bound, "tolerance": cert.tolerance,
+                                 "certified": cert.ok, "verification": cert.verification,
+                                 "polished": polished, "released": released}
         self.timings.update(total=t3 - t0, solver=float(inner), round=t3 - t2,
                             compile=(t1 - t0) + max((t2 - t1) - float(inner), 0.0)
                             if np.isfinite(inner) else t1 - t0)
         self.solves += 1
-        return col4row, bound, ok, polished
+        return full, cert, polished
 
     def _run_cvxpy(self, c):
         self.cost.value = c
@@ -343,20 +352,55 @@ def _certify_and_polish(prob, col4row, vdual):
     ``v`` = the solver's column duals, ``u_i = min_j b_ij - v_j``: dual feasible
     for any ``v``. Pairs of ``col4row`` with a positive reduced cost are
     released and re-assigned by exact shortest augmenting paths
-    (:func:`._dense.repair`, padded with dummy rows when rectangular); the
-    result is certified over all pairs. Returns
-    ``(col4row, bound, certified, polished, released)``.
+    (:func:`._dense.repair`, padded with dummy rows when rectangular); then,
+    among the assignments those duals prove optimal (every full matching of
+    the tight pairs), the one that keeps the diagonal where it can
+    (:func:`_prefer_diagonal`); the result is certified over all pairs.
+    Returns ``(col4row (padded), u, v, certificate, polished, released)``.
     """
+    from ._certify import certify
     from ._dense import repair
-    from ._sparse import certify_dense
 
     n, m = prob.shape
     v = np.zeros(m) if vdual is None else np.asarray(vdual, float)
     full, u, v, released = repair(prob, col4row, v)
-    bound, _, ok = certify_dense(prob, full, u, v)
+    cert = certify(prob, full, u, v)
+    if cert.ok and n == m:
+        tied = _prefer_diagonal(prob, full, u, v)
+        if tied is not None:
+            c2 = certify(prob, tied, u, v)
+            if c2.ok:
+                full, cert = tied, c2
     new = full[:n]
     polished = bool((new != col4row).any())
-    return new, bound, ok, polished, released
+    return full, u, v, cert, polished, released
+
+
+def _prefer_diagonal(prob, col4row, u, v):
+    """Among the full matchings of the pairs that are tight for ``(u, v)`` (all optimal by
+    complementary slackness when ``col4row`` is certified), the one that first takes every
+    tight diagonal pair, then completes by a maximum matching of the tight pairs: scipy's
+    vertex where the optimum is a tie (``test_constant_cost_matrix``). None when that
+    matching is not full (then the LP's own vertex stays)."""
+    from ._bottleneck import hopcroft_karp
+    from ._sparse import _csr
+
+    n, m = prob.shape
+    b = prob.b()
+    r = b - u[:n, None] - v[None, :]
+    tight = np.abs(r) <= 2.0 ** -48 * max(prob.bmax, 1e-300)
+    tight[np.arange(n), col4row[:n]] = True
+    diag = np.flatnonzero(np.diagonal(tight))
+    c4r = np.full(n, -1, np.int64)
+    r4c = np.full(m, -1, np.int64)
+    c4r[diag] = diag
+    r4c[diag] = diag
+    ri, cj = np.nonzero(tight)
+    keys, _, cols, indptr = _csr(ri * m + cj, m, n)
+    size = hopcroft_karp(n, m, indptr, cols, c4r, r4c)
+    if size < n:
+        return None
+    return c4r
 
 
 def _round_on_support(n, m, rows, cols, q, c):
@@ -411,14 +455,17 @@ def _cache() -> OrderedDict:
     return c
 
 
-def lp_assignment(prob, solver: str | None = None):
-    """Solve a Normalised problem with this thread's cached LP.
+def lp_assignment(prob, solver: str | None = None, stats: dict | None = None):
+    """Solve a Normalised problem with this thread's cached LP: an :class:`._lsap.Answer`.
 
-    Returns ``(col4row, bound, certified, polished, stats)``. When the LP
-    solver does not return an optimal status (never seen on normalised costs,
-    but a solver is not ours to promise), the exact dense solver answers and
-    ``stats["lp_failed"]`` holds the solver's message.
+    When the LP solver does not return an optimal status (never seen on
+    normalised costs, but a solver is not ours to promise), the exact dense
+    solver answers, ``stats["lp_failed"]`` holds the solver's message and the
+    answer says so (``fallback``).
     """
+    from ._lsap import Answer
+
+    stats = {} if stats is None else stats
     solver = "HIGHS" if solver is None else solver
     _check_solver(solver)
     n, m = prob.shape
@@ -438,19 +485,16 @@ def lp_assignment(prob, solver: str | None = None):
     else:
         cache.move_to_end(key)
     try:
-        col4row, bound, ok, polished = lp.solve_normalised(prob)
+        col4row, cert, polished = lp.solve_normalised(prob)
     except SolverError as exc:
-        from ._dense import dense_sap
-        from ._sparse import certify_dense
+        from ._sparse import exact_dense
 
         cache.pop(key, None)  # a model in an unknown state is not reused
-        u = np.zeros(n)
-        v = np.zeros(m)
-        col4row = prob.col4row.copy()
-        row4col = prob.row4col.copy()
-        dense_sap(prob.a, prob.sp, prob.u0, prob.v0, prob.sigma, u, v, col4row, row4col)
-        bound, _, ok = certify_dense(prob, col4row, u, v)
-        return col4row, bound, ok, True, {"lp_failed": str(exc)}
-    stats = dict(lp.timings)
+        col4row, u, v = exact_dense(prob)
+        stats["lp_failed"] = str(exc)
+        return Answer(col4row, "dense", u, v, True, f"LP solver failed: {exc}")
+    stats.update(lp.timings)
     stats.update(lp.last_certificate)
-    return col4row, bound, ok, polished, stats
+    u, v = lp.last_duals
+    return Answer(col4row, "lp", u, v, False,
+                  "LP answer polished by exact augmenting paths" if polished else "", cert)

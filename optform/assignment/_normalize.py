@@ -115,7 +115,8 @@ def pow2_scale(spread):
 
 @njit(cache=True)
 def _col_pass(a, sp, u0):
-    """Column minima and maxima of the row-reduced matrix ``sp a - u0`` (vectorised).
+    """Column minima and maxima of the row-reduced matrix ``sp a - u0`` (vectorised), and
+    whether every ``sp a_ij - u0_i`` was exact in float64 (TwoSum error 0).
 
     ``v0_j = inf`` marks a column without a finite entry; ``tmax_j = inf`` a
     column with a forbidden pair (or an overflow, see :func:`normalise`).
@@ -123,13 +124,17 @@ def _col_pass(a, sp, u0):
     n, m = a.shape
     v0 = np.full(m, _INF)
     tmax = np.full(m, -_INF)
+    inexact = 0
     for i in range(n):
         ui = u0[i]
         for j in range(m):
-            t = sp * a[i, j] - ui
+            x = sp * a[i, j]
+            t = x - ui
             v0[j] = min(v0[j], t)
             tmax[j] = max(tmax[j], t)
-    return v0, tmax
+            bb = t - x  # TwoSum(x, -ui): the rounding error of t
+            inexact += ((x - (t - bb)) + (-ui - bb)) != 0.0
+    return v0, tmax, inexact == 0
 
 
 @njit(cache=True)
@@ -205,16 +210,26 @@ class Normalised:
         The greedy matching on the zeros of ``b`` (-1 where free).
     matched : int
         Its size; ``== n`` means it is optimal (certified by ``u = v = 0``).
+    exact : bool
+        Every row reduction ``sp a_ij - u0_i`` was exact in float64 and ``|sp| = 1``:
+        then every exact reduced entry is ``>= 0`` and the zeros of ``b`` are exact zeros.
     """
 
     __slots__ = ("a", "sp", "u0", "v0", "sigma", "spread", "transposed", "has_inf", "col4row",
-                 "row4col", "matched", "shape", "_b", "bmax")
+                 "row4col", "matched", "shape", "_b", "bmax", "exact")
 
     def b(self) -> np.ndarray:
         """The normalised matrix, materialised (a new ``(n, m)`` array, cached)."""
         if self._b is None:
             self._b = _materialise(self.a, self.sp, self.u0, self.v0, self.sigma)
         return self._b
+
+    def reduced(self) -> np.ndarray:
+        """The reduced matrix ``(sp a - u0) - v0`` without the power-of-two scale (a new
+        ``(n, m)`` array): what a solver that is indifferent to scale but not to underflow
+        should see (scaling 1e-300 entries of a matrix that also holds 1e300 to [0, 1)
+        rounds them to 0)."""
+        return _materialise(self.a, self.sp, self.u0, self.v0, 1.0)
 
 
 def normalise(cost, maximize: bool = False) -> Normalised:
@@ -243,6 +258,7 @@ def normalise(cost, maximize: bool = False) -> Normalised:
         p.sp, p.u0, p.v0, p.sigma, p.spread, p.has_inf, p.matched = sgn, np.zeros(n), np.zeros(m), \
             1.0, 0.0, False, 0
         p.bmax = 0.0
+        p.exact = True
         return p
     sp = sgn
     for _attempt in range(2):
@@ -260,7 +276,7 @@ def normalise(cost, maximize: bool = False) -> Normalised:
             raise infeasible(f"{'column' if transposed else 'row'} "
                              f"{int(np.flatnonzero(u0 == _INF)[0])} has no finite entry")
         if n == m:
-            v0, tmax = _col_pass(a, sp, u0)
+            v0, tmax, exact = _col_pass(a, sp, u0)
             if np.isinf(v0).any():
                 raise infeasible(f"{'row' if transposed else 'column'} "
                                  f"{int(np.flatnonzero(np.isinf(v0))[0])} has no finite entry")
@@ -268,6 +284,7 @@ def normalise(cost, maximize: bool = False) -> Normalised:
         else:
             v0 = np.zeros(m)
             suspect = False
+            exact = True
         p.col4row[:] = -1
         p.row4col[:] = -1
         spread, ninf, matched = _spread_greedy(a, sp, u0, v0, p.col4row, p.row4col)
@@ -287,6 +304,8 @@ def normalise(cost, maximize: bool = False) -> Normalised:
     p.sp, p.u0, p.v0, p.sigma, p.spread, p.has_inf, p.matched = sp, u0, v0, sigma, float(spread), \
         bool(has_inf), int(matched)
     p.bmax = float(spread) * sigma
+    # the greedy zero matching is then optimal with u = v = 0 exactly (_lsap._zeros)
+    p.exact = bool(exact and abs(sp) == 1.0)
     return p
 
 

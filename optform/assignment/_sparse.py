@@ -32,11 +32,19 @@ import numpy as np
 from numba import njit
 
 from ..errors import SolverError
-from ._certify import ADD_TOL, CERT_RTOL, assess, dense_scan, matched_reduced
+from ._certify import (
+    ADD_TOL,
+    FLOAT_UNIT,
+    certify,
+    decide,
+    floor_weight,
+    rectangular_terms,
+    scan_certificate,
+)
 from ._normalize import bval
 
 __all__ = ["SparseStats", "solve_dense_sparse", "solve_points_sparse", "centred_scaled",
-           "certify_dense"]
+           "exact_dense"]
 
 _INF = np.inf
 
@@ -417,12 +425,14 @@ def _reduced_row(px, py, pz, gt, d, v, ui, squared, r):
 
 
 @njit(cache=True)
-def points_scan(p, g, squared, u, v, thr, limit, tol):
-    """:func:`._certify.dense_scan` for point costs: ``(rows, cols, violations, min_r, collected)``.
+def points_scan(p, g, squared, u, v, col4row, thr, limit, tol):
+    """:func:`._certify.scan_certificate` for point costs (the same outputs).
 
-    The reduced costs of a row are computed in one vectorised loop (the cost
-    formula of :func:`_pcost`), the running minimum and the hit count in a
-    second; pairs are collected only on rows with a hit.
+    The costs ``d_ij`` are those of :func:`_pcost` on the scaled points: they
+    are the problem's entries (no normalisation rounding), so a reduced cost
+    ``r = (d - u_i) - v_j`` carries two roundings. The reduced costs of a row
+    are computed in one vectorised loop, the running minima, error bounds and
+    the hit count in a second; pairs are collected only on rows with a hit.
     """
     n, d = p.shape
     m = g.shape[0]
@@ -435,15 +445,36 @@ def points_scan(p, g, squared, u, v, thr, limit, tol):
     got = 0
     kept = 0
     cut = max(thr, -tol)
+    c = FLOAT_UNIT
+    tiny = 2.0 ** -1074
+    gap = 0.0
+    pb = 0.0
     for i in range(n):
         px = p[i, 0]
         py = p[i, 1] if d > 1 else 0.0
         pz = p[i, 2] if d > 2 else 0.0
-        _reduced_row(px, py, pz, gt, d, v, u[i], squared, r)
+        ui = u[i]
+        aui = abs(ui)
+        ci = col4row[i]
+        _reduced_row(px, py, pz, gt, d, v, ui, squared, r)
         hits = 0
+        rowmin = _INF
         for j in range(m):
-            cmin[j] = min(cmin[j], r[j])
-            hits += r[j] < cut
+            rj = r[j]
+            cmin[j] = min(cmin[j], rj)
+            hits += rj < cut
+            x = abs(rj + ui + v[j]) + aui + abs(rj)
+            t = rj - (c * x * (1.0 + 4.0 * c) + tiny)
+            t = _INF if j == ci else t
+            rowmin = min(rowmin, t)
+        dc = _pcost(p, g, i, ci, squared)
+        rc = (dc - ui) - v[ci]
+        hi = rc + c * (abs(dc) + aui + abs(rc)) + tiny
+        pb += dc
+        lo = rowmin - 2.0 * c * abs(rowmin) if rowmin < _INF else _INF
+        dd = hi - lo
+        if dd > 0.0:
+            gap += dd * (1.0 + 2.0 * c) + tiny
         if hits == 0:
             continue
         for j in range(m):
@@ -454,8 +485,9 @@ def points_scan(p, g, squared, u, v, thr, limit, tol):
                     out_i[kept] = i
                     out_j[kept] = j
                     kept += 1
+    gap = gap * (1.0 + 4.0 * (n + 4) * c)
     worst = cmin.min() if m else _INF
-    return out_i[:kept], out_j[:kept], cnt, worst, got
+    return out_i[:kept], out_j[:kept], cnt, worst, got, gap, pb, 0.0, pb, pb
 
 
 # --------------------------------------------------------------------------- drivers
@@ -463,7 +495,7 @@ class SparseStats:
     """What the sparse solve did (rounds, edges, violations, certificate, fallback)."""
 
     __slots__ = ("rounds", "edges", "violations", "fallback", "k", "reason", "auction_rounds",
-                 "bound", "total", "certified", "deficiency")
+                 "bound", "total", "certified", "deficiency", "cert")
 
     def __init__(self, k):
         self.rounds = 0
@@ -477,6 +509,7 @@ class SparseStats:
         self.total = float("nan")
         self.certified = False
         self.deficiency = 0
+        self.cert = None
 
     def to_dict(self):
         return {"rounds": self.rounds, "edges": self.edges, "violations": list(self.violations),
@@ -525,10 +558,10 @@ def _solve_loop(n, m, keys, edge_cost, scan, assess_fn, tol, max_rounds, stats, 
     """Solve on the candidate graph, certify against all pairs, add violating pairs, repeat.
 
     ``edge_cost(rows, cols)`` gives the normalised costs of pairs;
-    ``scan(u, v, limit, thr)`` returns ``(rows, cols, violations, min_r,
-    collected)`` over the whole problem (:func:`._certify.dense_scan`);
-    ``assess_fn(col4row, u, v, min_r)`` returns ``(bound, total, ok)``
-    (:func:`._certify.assess`); ``expand(rows, kk)`` the keys of the rows'
+    ``scan(u, v, col4row, limit, thr)`` returns the tuple of
+    :func:`._certify.scan_certificate` over the whole problem;
+    ``assess_fn(col4row, v, scan_out)`` the :class:`._certify.Certificate`
+    it gives; ``expand(rows, kk)`` the keys of the rows'
     ``kk`` cheapest pairs. Returns ``(col4row, u, v)``, or None (the caller
     falls back to an exact dense solve; ``stats.reason`` says why), also as soon
     as the graph holds more than ``max_edges`` pairs (the optimum is not local:
@@ -640,18 +673,20 @@ def _solve_loop(n, m, keys, edge_cost, scan, assess_fn, tol, max_rounds, stats, 
             keys = np.concatenate([keys, extra])
             continue
         limit = max(128 * n, 1024)
-        vi, vj, cnt, min_r, got = scan(u, v, limit, margin)
-        if got > limit and margin > -tol:
-            vi, vj, cnt, min_r, got = scan(u, v, limit, -tol)
-        bound, total, ok = assess_fn(col4row, u, v, min_r)
+        out = scan(u, v, col4row, limit, margin)
+        if out[4] > limit and margin > -tol:
+            out = scan(u, v, col4row, limit, -tol)
+        vi, vj, cnt, min_r = out[:4]
+        cert = assess_fn(col4row, v, out)
         stats.violations.append(int(cnt))
-        stats.bound, stats.total = bound, total
-        if ok:
+        stats.cert = cert
+        stats.bound, stats.total = cert.bound, cert.reduced_total
+        if cert.ok:
             stats.certified = True
             return col4row, u, v
         if cnt == 0:
-            stats.reason = (f"certificate bound {bound:.3g} above {CERT_RTOL:g} x "
-                            f"max(scale, total) with no violated pair left")
+            stats.reason = (f"certificate bound {cert.bound:.3g} above the tolerance "
+                            f"{cert.tolerance:.3g} with no violated pair left")
             return None
         # more violated pairs than kept (the duals of sparsely connected columns can be
         # far off at first): the kept ones are added and the next round sees the rest;
@@ -680,25 +715,6 @@ def exact_dense(prob):
     if bad >= 0:  # pragma: no cover - feasibility was checked by normalise
         raise SolverError("no full matching (the feasibility check should have caught this)")
     return col4row, u, v
-
-
-def certify_dense(prob, col4row, u, v):
-    """``(bound, total, ok)`` for an assignment of a Normalised problem, scanning all pairs.
-
-    ``col4row`` and ``u`` may be padded with dummy rows of cost 0 (length
-    ``m``, :func:`._dense.repair`): then the padded square problem is
-    certified, whose optimum is the rectangular one.
-    """
-    n, m = prob.shape
-    min_r = dense_scan(prob.a, prob.sp, prob.u0, prob.v0, prob.sigma, u[:n], v, -_INF, 1, _INF)[3]
-    b, r = matched_reduced(prob, col4row[:n], u[:n], v)
-    if col4row.size > n:
-        ud = u[n:]
-        min_r = min(min_r, float(-ud.max() - v.max()))
-        rd = -ud - v[col4row[n:]]
-        return assess(m, m, np.concatenate([b, np.zeros(m - n)]), np.concatenate([r, rd]), v,
-                      col4row, min_r, prob.bmax)
-    return assess(n, m, b, r, v, col4row, min_r, prob.bmax)
 
 
 def first_graph(prob, k):
@@ -735,12 +751,12 @@ def solve_dense_sparse(prob, k=16, max_rounds=10, keys=None, max_edges=None, fal
     def edge_cost(rows, cols):
         return edge_cost_dense(a, sp, u0, v0, sigma, rows, cols)
 
-    def scan(u, v, limit, thr):
-        return dense_scan(a, sp, u0, v0, sigma, u, v, thr, limit, tol)
+    def scan(u, v, col4row, limit, thr):
+        return scan_certificate(a, sp, u0, v0, sigma, u, v, col4row, thr, limit, tol)
 
-    def assess_fn(col4row, u, v, min_r):
-        b, r = matched_reduced(prob, col4row, u, v)
-        return assess(n, m, b, r, v, col4row, min_r, prob.bmax)
+    def assess_fn(col4row, v, out):
+        gap = out[5] + rectangular_terms(v, col4row, n, m)
+        return decide(gap, out[6], out[7], out[8], out[9], sigma, sp, "float64")
 
     def expand(tr, kk):
         nb, _ = knn_dense(a, sp, u0, v0, sigma, np.asarray(tr, np.int64), kk, 0)
@@ -752,8 +768,8 @@ def solve_dense_sparse(prob, k=16, max_rounds=10, keys=None, max_edges=None, fal
     if res is None:
         stats.fallback = True
         col4row, u, v = (fallback or exact_dense)(prob)
-        stats.bound, stats.total, stats.certified = certify_dense(prob, col4row, u, v)
-        return col4row[:n], u, v, stats
+        stats.cert = None
+        return col4row, u, v, stats
     col4row, u, v = res
     return col4row, u, v, stats
 
@@ -832,12 +848,13 @@ def solve_points_sparse(p, g, squared=False, k=None, max_rounds=10, local_only=F
         return edge_cost_points(ps, gs, squared, np.asarray(rows, np.int64),
                                 np.asarray(cols, np.int64))
 
-    def scan(u, v, limit, thr):
-        return points_scan(ps, gs, squared, u, v, thr, limit, tol)
+    def scan(u, v, col4row, limit, thr):
+        return points_scan(ps, gs, squared, u, v, col4row, thr, limit, tol)
 
-    def assess_fn(col4row, u, v, min_r):
-        b = edge_cost(np.arange(n), col4row)
-        return assess(n, m, b, b - u - v[col4row], v, col4row, min_r, bmax)
+    def assess_fn(col4row, v, out):
+        gap = out[5] + rectangular_terms(v, col4row, n, m)
+        return decide(gap, out[6], out[7], out[8], out[9], 1.0, 1.0, "float64",
+                      floor_weight(True))
 
     def expand(tr, kk):
         _, nb = tree.query(ps[tr], k=kk)
@@ -853,7 +870,14 @@ def solve_points_sparse(p, g, squared=False, k=None, max_rounds=10, local_only=F
         stats.fallback = True
         prob = normalise(cdist(ps, gs, "sqeuclidean" if squared else "euclidean"))
         col4row, u, v = (fallback or exact_dense)(prob)
-        stats.bound, stats.total, stats.certified = certify_dense(prob, col4row, u, v)
+        cert = certify(prob, col4row, u, v)
+        if not cert.ok:
+            from ._exact import refine
+
+            col4row, cert, _ = refine(prob, col4row)
+        stats.cert = cert
+        stats.certified = cert.ok
+        stats.bound, stats.total = cert.bound, cert.reduced_total
         return col4row[:n], None, None, stats, scale
     col4row, u, v = res
     return col4row, u, v, stats, scale

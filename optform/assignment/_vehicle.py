@@ -70,6 +70,10 @@ class AssignmentResult(ResultRecord):
         The fast path (sparse candidates) could not certify and an exact dense
         solve produced the answer; ``fallback_reason`` says why.
     fallback_reason : str
+    verification : str
+        How the certificate evaluated the reduced costs (``"float64"``,
+        ``"compensated"``, ``"rational"``; ``"exact"`` for the sorted matching on a
+        line; ``"none"`` when not certified), see :class:`LSAPResult`.
     """
 
     slot_of: np.ndarray
@@ -88,6 +92,7 @@ class AssignmentResult(ResultRecord):
     gap_bound: float = float("nan")
     fallback: bool = False
     fallback_reason: str = ""
+    verification: str = "none"
 
     ARRAYS = {"slot_of": ArraySpec("int64", ("N",)), "trips": ArraySpec("float64", ("N",)),
               "learn_rounds": ArraySpec("int64", ("N",))}
@@ -104,7 +109,7 @@ class AssignmentResult(ResultRecord):
     # -- result protocol --------------------------------------------------------------
     def _record(self) -> dict:
         return {"slot_of": self.slot_of, "trips": self.trips, "learn_rounds": self.learn_rounds,
-                **{k: getattr(self, k) for k in self._TYPES}}
+                **{k: getattr(self, k) for k in self._TYPES}, "verification": self.verification}
 
     @classmethod
     def _from_record(cls, record: dict, reader) -> AssignmentResult:
@@ -114,6 +119,9 @@ class AssignmentResult(ResultRecord):
         from ._records import check_matching
 
         vals = {k: reader.field(record, k, t) for k, t in cls._TYPES.items()}
+        # added later: files written before it load with the default
+        vals["verification"] = reader.field(record, "verification", str) \
+            if "verification" in record else "none"
         if vals["cost"] not in COSTS or vals["objective"] not in OBJECTIVES:
             raise reader.error(f"cost={vals['cost']!r}, objective={vals['objective']!r}: "
                                f"expected one of {COSTS} and of {OBJECTIVES}")
@@ -338,11 +346,12 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
     squared = cost == "sqeuclidean"
     used = method
     certified, gap_bound, fallback, reason = False, float("nan"), False, ""
+    verification = "none"
     line = p.shape[1] == 1 and n == m
     if n == 0:
         col4row = np.empty(0, np.int64)
         used = "none"
-        certified, gap_bound = True, 0.0
+        certified, gap_bound, verification = True, 0.0, "exact"
     elif objective == "bottleneck":
         from ._bottleneck import bottleneck_matrix, bottleneck_points, sorted_matching_1d
 
@@ -354,19 +363,21 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
         if line and method == "auto":
             col4row = sorted_matching_1d(p[:, 0], g[:, 0])
             used = "sorted"
-            certified, gap_bound = True, 0.0
+            certified, gap_bound, verification = True, 0.0, "exact"
         elif method in ("auto", "sparse"):
             col4row, t, info = bottleneck_points(p, g, squared)
             stats.update(info)
             used = "bottleneck"
-            certified, gap_bound = True, float(info["tiebreak_gap_bound"])
+            certified, gap_bound = info["tiebreak_certified"], float(info["tiebreak_gap_bound"])
+            verification = "float64"
         else:
             c = _costs(p, g, cost)
             d = c if not squared else np.sqrt(c)
             col4row, t, info = bottleneck_matrix(d, tiebreak=c)
             stats.update(info)
             used = "bottleneck"
-            certified, gap_bound = True, float(info["tiebreak_gap_bound"])
+            certified, gap_bound = info["tiebreak_certified"], float(info["tiebreak_gap_bound"])
+            verification = "float64"
     elif method == "distributed":
         from ._distributed import distributed_auction
 
@@ -383,7 +394,7 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
 
         col4row = sorted_matching_1d(p[:, 0], g[:, 0])
         used = "sorted"
-        certified, gap_bound = True, 0.0
+        certified, gap_bound, verification = True, 0.0, "exact"
     else:
         res = None
         if method == "sparse" or (method == "auto" and n >= AUTO_SPARSE_MIN):
@@ -403,6 +414,7 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
             unit = scale * scale if squared else scale
             gap_bound = st.bound / unit if certified else float("nan")
             fallback, reason = st.fallback, st.reason
+            verification = st.cert.verification if certified and st.cert else "none"
         else:
             if method == "auction" and eps is not None:
                 from ._auction import auction_assignment
@@ -419,6 +431,7 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
                 used = lres.method
                 certified, gap_bound = lres.certified, lres.gap_bound
                 fallback, reason = lres.fallback, lres.reason
+                verification = lres.verification
                 stats.update(lres.stats)
     col4row = np.asarray(col4row, np.int64)
     diff = p - g[col4row]
@@ -429,7 +442,7 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
         longest=float(trips.max(initial=0.0)), trips=trips, cost=cost, objective=objective,
         method=used, learn_rounds=learn, messages=messages, gap=gap, stats=stats,
         certified=bool(certified), gap_bound=float(gap_bound), fallback=bool(fallback),
-        fallback_reason=reason,
+        fallback_reason=reason, verification=verification,
     )
 
 

@@ -9,8 +9,10 @@ that optimum by at most ``1e-12`` of ``max(reduced optimum, reduced spread)``
 answer is certified.
 """
 
+import itertools
 import math
 import threading
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -298,42 +300,52 @@ def test_assign_4096_scaled(scale, method):
 
 
 # ---------------------------------------------------------------- the certificate itself
+def _exact_total(c, cols):
+    return sum(Fraction(float(c[i, j])) for i, j in enumerate(cols))
+
+
 def test_certificate_rejects_a_suboptimal_matching():
+    from optform.assignment._certify import certify
     from optform.assignment._normalize import normalise
-    from optform.assignment._sparse import certify_dense
 
     rng = np.random.default_rng(0)
     c = rng.random((30, 30))
     prob = normalise(c)
-    _, col = scipy_lsa(prob.b())
+    _, col = scipy_lsa(c)
     worse = col.copy()
     worse[[0, 1]] = worse[[1, 0]]
+    opt = _exact_total(c, col)
     # any duals: the bound must stay >= the true gap, so a worse matching is never accepted
     for u, v in ((np.zeros(30), np.zeros(30)), (prob.b().min(axis=1), np.zeros(30))):
         for cand in (col, worse):
-            bound, total, ok = certify_dense(prob, cand, u, v)
-            true_gap = prob.b()[np.arange(30), cand].sum() - prob.b()[np.arange(30), col].sum()
-            assert bound >= true_gap - 1e-15
-    bound, _, ok = certify_dense(prob, worse, np.zeros(30), np.zeros(30))
-    assert not ok
+            cert = certify(prob, cand, u, v)
+            assert Fraction(cert.bound) >= _exact_total(c, cand) - opt
+    assert not certify(prob, worse, np.zeros(30), np.zeros(30)).ok
 
 
-@given(seed=st.integers(0, 2 ** 32 - 1), shape=st.tuples(st.integers(1, 6), st.integers(1, 8)))
-@settings(max_examples=80, deadline=None)
-def test_certificate_bound_is_an_upper_bound_for_any_duals(seed, shape):
-    # LP weak duality: for every assignment and every (u, v) the bound >= total - optimum
+@given(seed=st.integers(0, 2 ** 32 - 1), shape=st.tuples(st.integers(1, 6), st.integers(1, 8)),
+       spread=st.floats(0, 300), compensated=st.booleans())
+@settings(max_examples=120, deadline=None)
+def test_certificate_bound_is_an_upper_bound_for_any_duals(seed, shape, spread, compensated):
+    # LP weak duality, checked in exact rational arithmetic: for every assignment and every
+    # (u, v) the bound >= total - optimum, at any dynamic range inside the matrix
+    from optform.assignment._certify import certify_compensated, certify_float
     from optform.assignment._normalize import normalise
-    from optform.assignment._sparse import certify_dense
 
     rng = np.random.default_rng(seed)
     n, m = min(shape), max(shape)
-    prob = normalise(rng.random((n, m)) * 10.0 ** rng.uniform(-6, 6))
-    b = prob.b()
-    opt = b[scipy_lsa(b)].sum()
+    c = 10.0 ** rng.uniform(-spread, spread, (n, m)) * rng.choice([-1.0, 1.0], (n, m))
+    prob = normalise(c)
+    opt = min(_exact_total(c, p) for p in itertools.permutations(range(m), n))
     col = rng.permutation(m)[:n]
-    u, v = rng.normal(size=n), -np.abs(rng.normal(size=m))
-    bound, total, _ = certify_dense(prob, col, u, v)
-    assert bound >= (total - opt) - 1e-12
+    near = prob.b()[np.arange(n), col]
+    u = near + rng.normal(size=n) * 10.0 ** rng.uniform(-20, 0)
+    v = -np.abs(rng.normal(size=m)) * 10.0 ** rng.uniform(-20, 0)
+    if compensated:
+        cert = certify_compensated(prob, col, u, v, 1.0 / prob.sigma)
+    else:
+        cert = certify_float(prob, col, u, v)
+    assert cert.bound == np.inf or Fraction(cert.bound) >= _exact_total(c, col) - opt
 
 
 def test_sparse_fallback_is_reported_and_exact():
@@ -343,9 +355,11 @@ def test_sparse_fallback_is_reported_and_exact():
     rng = np.random.default_rng(3)
     c = cdist(rng.random((300, 2)), rng.random((300, 2)))
     prob = normalise(c)
+    from optform.assignment._certify import certify
+
     col, u, v, st_ = solve_dense_sparse(prob, k=2, max_rounds=1)  # too small to certify
     assert st_.fallback and st_.reason
-    assert st_.certified
+    assert certify(prob, col, u, v).ok  # the exact dense answer and its duals
     assert rel_gap(c, np.arange(300), col) <= RTOL
 
 

@@ -12,6 +12,7 @@ from scipy.optimize import linear_sum_assignment as scipy_lsa
 
 from optform._registry import registries
 from optform.assignment import METHODS, linear_sum_assignment, solve_lsap
+from optform.assignment._lsap import Answer
 from optform.assignment._vehicle import VEHICLE_METHODS
 from optform.errors import UnknownNameError
 
@@ -71,7 +72,7 @@ def test_a_registered_method_is_what_the_dispatch_runs():
         n, m = b.shape
         best = min(itertools.permutations(range(m), n), key=lambda p: b[range(n), p].sum())
         calls.append((n, m))
-        return np.array(best), "brute", False, np.nan, False, ""
+        return Answer(np.array(best), "brute", None, None)  # no duals: returned uncertified
 
     METHODS.register(brute, name="brute_force")
     try:
@@ -80,7 +81,8 @@ def test_a_registered_method_is_what_the_dispatch_runs():
         r0, c0 = scipy_lsa(c)
         assert calls == [(4, 5)]  # the normalised problem has n <= m
         assert c[r, col].sum() == pytest.approx(c[r0, c0].sum(), rel=1e-12)
-        assert solve_lsap(c, method="brute_force").method == "brute"
+        res = solve_lsap(c, method="brute_force")
+        assert res.method == "brute" and not res.certified and res.verification == "none"
     finally:
         METHODS.unregister("brute_force")
     with pytest.raises(UnknownNameError):

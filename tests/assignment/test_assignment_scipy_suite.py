@@ -78,11 +78,10 @@ def test_scipy_cases_were_found():
     assert len(_cases(T, LSA_TESTS)) >= 20
 
 
-# Deliberate difference (listed in linear_sum_assignment's docstring): on a constant
-# matrix every permutation is optimal and the LP returns the vertex its solver ends on,
-# not necessarily scipy's identity; test_lp_constant_matrix_is_an_optimal_permutation
-# checks what it does promise.
-DIFFERENCES = {("lp", "test_constant_cost_matrix")}
+# No deliberate differences: on a constant matrix (scipy's test_constant_cost_matrix)
+# every permutation is optimal, and the LP, too, returns scipy's identity (the diagonal's
+# matching inside the optimal face its duals prove, optform.assignment._lp).
+DIFFERENCES: set[tuple[str, str]] = set()
 
 
 @pytest.mark.parametrize("method,solver", METHODS, ids=IDS)
@@ -95,10 +94,17 @@ def test_scipy_linear_assignment_suite(monkeypatch, method, solver, name, kwargs
 
 
 @pytest.mark.parametrize("solver", ["HIGHS", "CLARABEL"])
-def test_lp_constant_matrix_is_an_optimal_permutation(solver):
-    # what the LP does promise where it differs from scipy's identity
+def test_lp_returns_the_diagonal_among_tied_optima(solver):
+    # scipy's vertex on ties: the identity on a constant matrix, and on a matrix whose
+    # diagonal is one of several optima (each row has its optimal value twice); a matrix
+    # where the diagonal is not optimal keeps the LP's (unique) optimum
     r, c = linear_sum_assignment(np.ones((8, 8)), method="lp", solver=solver)
-    assert r.tolist() == list(range(8)) and sorted(c.tolist()) == list(range(8))
+    assert r.tolist() == c.tolist() == list(range(8))
+    tied = np.array([[1.0, 1, 5], [5, 2, 2], [3, 9, 3]])  # diagonal 6, also (1,2,0): 6
+    assert linear_sum_assignment(tied, method="lp", solver=solver)[1].tolist() == [0, 1, 2]
+    assert linear_sum_assignment(tied, method="lsa")[1].tolist() == [0, 1, 2]  # scipy too
+    strict = np.array([[5.0, 1], [1, 5]])
+    assert linear_sum_assignment(strict, method="lp", solver=solver)[1].tolist() == [1, 0]
 
 
 @pytest.mark.parametrize("method,solver", METHODS, ids=IDS)
