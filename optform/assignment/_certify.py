@@ -114,73 +114,64 @@ def scan_certificate(a, sp, u0, v0, sigma, u, v, col4row, cut, limit, tol):
 
     * the pairs with float reduced cost ``r < max(cut, -tol)`` (at most
       ``limit`` kept, ``collected`` counted) and ``violations``, the number
-      with ``r < -tol``; ``min_r`` the smallest ``r`` (diagnostics);
-    * ``gap``: the row sum of the bound (normalised units, rounded up; the
-      rectangular ``v`` terms are added by :func:`decide`);
+      with ``r < -tol``; ``min_r`` about the smallest reduced cost;
+    * ``gap``: the bound (normalised units, rounded up), in its column form:
+      for a square (or padded) problem ``sum_j max(0, R_c(j) - min_{i != c(j)}
+      R_ij)`` over the columns (the row form of the module docstring with rows
+      and columns exchanged: equally valid, and its minima are elementwise, so
+      the loop vectorises); when rectangular, ``sum_{j matched} (v_j + R_c(j))
+      - sum_j min(0, v_j + min_i R_ij)``, which holds the ``v`` terms;
     * ``pb`` the reduced total of the real rows' pairs, ``pb_err`` a bound on
       its rounding, ``p_signed = sum sp * a_{i,c(i)}``, ``floor_raw =
       sum |a_{i,c(i)}|`` (caller's units).
 
-    Each row is one branch-free loop (reduced cost, its error bound, running
-    minima and a hit count: it vectorises); pairs are only collected, in a
-    second loop, on rows with a hit.
+    Every reduced cost is widened by the bound on its rounding before the minima.
     """
     nreal, m = a.shape
     nrows = u.size
     out_i = np.empty(limit, np.int64)
     out_j = np.empty(limit, np.int64)
-    cmin = np.full(m, _INF)
+    clo = np.full(m, _INF)  # per column: lower bound of min over the other rows
+    own_hi = np.full(m, -_INF)  # per matched column: upper bound of its own reduced cost
+    own_lo = np.full(m, _INF)
     w = np.empty(m)
-    vabs = np.empty(m)
     for j in range(m):
         w[j] = sigma * abs(v0[j])
-        vabs[j] = abs(v[j])
     c = FLOAT_UNIT
+    # one subnormal quantum per error bound: underflow of sigma * b (sigma < 1) or of
+    # sp * a (|sp| < 1, only when entries are huge), and of c * x itself
+    quantum = _TINY * (2.0 + (sigma if abs(sp) != 1.0 else 0.0))
     got = 0
     cnt = 0
     kept = 0
     lim = max(cut, -tol)
-    gap = 0.0
     pb = 0.0
     pbc = 0.0
     pb_err = 0.0
     p_signed = 0.0
     psc = 0.0
     floor_raw = 0.0
-    # subnormal quantum where sp * a can underflow (|sp| < 1 only when entries are huge)
-    tiny_sp = _TINY * (1.0 + sigma) if abs(sp) != 1.0 else 0.0
-    # sigma < 1 can round a normalised entry to 0 or a subnormal: one quantum everywhere
-    tiny_all = _TINY if sigma < 1.0 else 0.0
     bad = False
     for i in range(nrows):
         ui = u[i]
         aui = abs(ui)
         ci = col4row[i]
-        if ci < 0:
+        if ci < 0 or ci >= m or own_hi[ci] > -_INF:
             bad = True
             continue
-        rowmin = _INF
         hits = 0
         if i < nreal:
             u0i = u0[i]
             for j in range(m):
                 b = bval(a[i, j], sp, u0i, v0[j], sigma)
                 r = (b - ui) - v[j]
-                cmin[j] = min(cmin[j], r)
                 hits += r < lim
-                x = 3.0 * abs(b) + aui + w[j] + abs(r)
-                e = c * x + (_TINY if x > 0.0 else 0.0) + tiny_all
-                e += tiny_sp if (b != 0.0 and abs(b) < _MIN_NORMAL) else 0.0
-                t = r - e if r < _INF else _INF
+                t = r - (c * min(3.0 * abs(b) + aui + w[j] + abs(r), 1e300) + quantum)
                 t = _INF if j == ci else t
-                rowmin = min(rowmin, t)
+                clo[j] = min(clo[j], t)
             b = bval(a[i, ci], sp, u0i, v0[ci], sigma)
-            x = 3.0 * abs(b) + aui + w[ci]
             r = (b - ui) - v[ci]
-            e = c * (x + abs(r)) + (_TINY if x + abs(r) > 0.0 else 0.0) + tiny_all
-            if b != 0.0 and abs(b) < _MIN_NORMAL:
-                e += tiny_sp + _TINY
-            hi = r + e
+            e = c * (3.0 * abs(b) + aui + w[ci] + abs(r)) + quantum
             # the reduced total and the user's total (compensated sums)
             tt = pb + b
             if abs(pb) >= abs(b):
@@ -188,7 +179,7 @@ def scan_certificate(a, sp, u0, v0, sigma, u, v, col4row, cut, limit, tol):
             else:
                 pbc += (b - tt) + pb
             pb = tt
-            pb_err += c * (2.0 * abs(b) + w[ci]) + (_TINY if b != 0.0 else 0.0) + tiny_all
+            pb_err += c * (2.0 * abs(b) + w[ci]) + quantum
             s = sp * a[i, ci]
             tt = p_signed + s
             if abs(p_signed) >= abs(s):
@@ -200,21 +191,16 @@ def scan_certificate(a, sp, u0, v0, sigma, u, v, col4row, cut, limit, tol):
         else:
             for j in range(m):
                 r = -ui - v[j]
-                cmin[j] = min(cmin[j], r)
                 hits += r < lim
-                x = abs(r)
-                e = c * x + (_TINY if x > 0.0 else 0.0)
-                t = r - e
+                t = r - (c * min(abs(r), 1e300) + _TINY)
                 t = _INF if j == ci else t
-                rowmin = min(rowmin, t)
+                clo[j] = min(clo[j], t)
             r = -ui - v[ci]
-            hi = r + c * abs(r) + (_TINY if r != 0.0 else 0.0)
-        if not (hi < _INF):
+            e = c * abs(r) + _TINY
+        own_hi[ci] = r + e
+        own_lo[ci] = r - e
+        if not (own_hi[ci] < _INF):
             bad = True
-        lo = rowmin - 2.0 * c * abs(rowmin) if rowmin < _INF else _INF
-        d = hi - lo
-        if d > 0.0:
-            gap += d * (1.0 + 2.0 * c) + _TINY
         if hits == 0:
             continue
         for j in range(m):
@@ -229,10 +215,30 @@ def scan_certificate(a, sp, u0, v0, sigma, u, v, col4row, cut, limit, tol):
                     out_i[kept] = i
                     out_j[kept] = j
                     kept += 1
-    gap = gap * (1.0 + 4.0 * (nrows + 4) * c)
-    if bad:
+    gap = 0.0
+    worst = _INF
+    for j in range(m):
+        lo = clo[j] - 2.0 * c * abs(clo[j]) if clo[j] < _INF else _INF
+        matched = own_hi[j] > -_INF
+        worst = min(worst, lo)
+        if matched:
+            worst = min(worst, own_lo[j])
+        if nrows >= m:
+            d = own_hi[j] - lo
+        elif matched:
+            # (v_j + R_own) - min(0, v_j + min_i R_ij), every sum rounded up
+            mn = min(own_lo[j], lo)
+            d = (v[j] + own_hi[j]) - min(0.0, v[j] + mn) + \
+                4.0 * c * (abs(v[j]) + abs(own_hi[j]) + abs(mn))
+        else:
+            t = v[j] + lo
+            d = -t + 4.0 * c * (abs(v[j]) + abs(lo)) if t < 4.0 * c * (abs(v[j]) + abs(lo)) \
+                else 0.0
+        if d > 0.0:
+            gap += d * (1.0 + 2.0 * c) + _TINY
+    gap = gap * (1.0 + 4.0 * (m + 4) * c)
+    if bad or not (gap < _INF):
         gap = _INF
-    worst = cmin.min() if m else _INF
     return (out_i[:kept], out_j[:kept], cnt, worst, got, gap, pb + pbc, pb_err,
             p_signed + psc, floor_raw)
 
@@ -418,8 +424,7 @@ def certify_float(prob, col4row, u, v) -> Certificate:
     col4row, u, v = _as_arrays(prob, col4row, u, v)
     out = scan_certificate(prob.a, prob.sp, prob.u0, prob.v0, prob.sigma, u, v, col4row,
                            -_INF, 1, _INF)
-    gap = out[5] + rectangular_terms(v, col4row, n, m)
-    return decide(gap, out[6], out[7], out[8], out[9], prob.sigma, prob.sp, "float64")
+    return decide(out[5], out[6], out[7], out[8], out[9], prob.sigma, prob.sp, "float64")
 
 
 def certify_compensated(prob, col4row, ucomp, vcomp, unit, cap=_INF) -> Certificate:

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._certify import ENTRY_FLOOR, FLOAT_UNIT, decide_core, scan_certificate
+from ._certify import ENTRY_FLOOR, decide_core, scan_certificate
 from ._normalize import _col_pass, _spread_greedy, bval, pow2_scale
 
 __all__ = ["dense_sap", "repair", "row_duals", "small_solve"]
@@ -307,8 +307,9 @@ def small_solve(a, sgn, transposed):
     units; status 0 solved and certified by the float64 bound, 4 solved with
     gap exactly 0 (exact row reductions, every matched reduced entry 0); 1 NaN
     or the wrong infinity; 2 a forbidden pair or an entry near overflow; 3 not
-    certified (the general path handles 1-3: feasibility check, pre-scale,
-    exact fallbacks, messages).
+    certified; 5 repeated row minima, perhaps identical rows (the general path
+    handles 1-3 and 5: feasibility check, pre-scale, exact fallbacks, grouped
+    rows, messages).
     """
     n, m = a.shape
     col4row = np.full(n, -1, np.int64)
@@ -334,6 +335,14 @@ def small_solve(a, sgn, transposed):
     sigma = pow2_scale(spread)
     u = np.zeros(n)
     v = np.zeros(m)
+    if n >= 16 and n - matched > n / 128:
+        # repeated row minima: maybe identical rows, which the general path groups
+        su = np.sort(u0)
+        rep = 0
+        for i in range(1, n):
+            rep += su[i] == su[i - 1]
+        if 2 * rep >= n / 8:
+            return rows, col4row, 5, 0.0, 0.0, 0.0
     if matched < n:
         dense_arr(a, sgn, u0, v0, sigma, u, v, col4row, row4col, 2)
         dense_sap(a, sgn, u0, v0, sigma, u, v, col4row, row4col)
@@ -344,16 +353,231 @@ def small_solve(a, sgn, transposed):
             return col4row[order], rows[order], 4, 0.0, 0.0, spread
         return rows, col4row, 4, 0.0, 0.0, spread
     out = scan_certificate(a, sgn, u0, v0, sigma, u, v, col4row, -_INF, 1, _INF)
-    gap = out[5]
-    if n < m:
-        extra = 0.0
-        for j in range(m):
-            extra += max(v[j], 0.0) if row4col[j] >= 0 else max(-v[j], 0.0)
-        gap += extra * (1.0 + 4.0 * (m + 2) * FLOAT_UNIT)
-    ok, bound, tol, _ = decide_core(gap, out[6], out[7], out[8], out[9], sigma, sgn,
+    ok, bound, tol, _ = decide_core(out[5], out[6], out[7], out[8], out[9], sigma, sgn,
                                     ENTRY_FLOOR)
     status = 0 if ok else 3
     if transposed:
         order = np.argsort(col4row, kind="mergesort")
         return col4row[order], rows[order], status, bound, tol, spread
     return rows, col4row, status, bound, tol, spread
+
+
+# --------------------------------------------------------------------------- identical rows
+@njit(cache=True)
+def group_sap(a, sp, u0, v0, sigma, reps, cap, u, v, row4col, cnt):
+    """Shortest augmenting paths for rows that come in groups of identical rows (in place).
+
+    Group ``g`` stands for ``cap[g]`` identical rows (representative row
+    ``reps[g]`` of ``a``), holds ``cnt[g]`` columns (``row4col[j] == g``) and
+    one potential ``u[g]``: the assignment problem with row multiplicities
+    (a transportation problem with unit column demands). Each Dijkstra scans a
+    group at most once, however many of its rows it reaches: with rows
+    repeated four times (vehicles sharing positions) about a quarter of the
+    row scans of :func:`dense_sap`. Scanning group ``g`` relaxes every column
+    not yet scanned, its own included (another of its identical rows can take
+    it at reduced cost 0); the augmenting path leaves each group through the
+    column it was entered by. Preconditions as for :func:`dense_sap` (every
+    reduced cost ``>= 0``, the held columns tight). Returns a group that could
+    not be augmented (infeasible) or -1.
+    """
+    m = a.shape[1]
+    ng = reps.size
+    spc = np.empty(m)
+    path = np.full(m, -1, np.int64)
+    sc = np.zeros(m, np.bool_)
+    gs = np.zeros(ng, np.bool_)
+    dist = np.zeros(ng)
+    entry = np.full(ng, -1, np.int64)
+    sgl = np.empty(ng, np.int64)
+    scl = np.empty(m, np.int64)
+    for cur in range(ng):
+        while cnt[cur] < cap[cur]:
+            spc[:] = _INF
+            nsg = 0
+            nsc = 0
+            g = cur
+            min_val = 0.0
+            sink = -1
+            entry[cur] = -1
+            while sink < 0:
+                gs[g] = True
+                dist[g] = min_val
+                sgl[nsg] = g
+                nsg += 1
+                i = reps[g]
+                base = min_val - u[g]
+                u0i = u0[i]
+                for j in range(m):
+                    r = base + bval(a[i, j], sp, u0i, v0[j], sigma) - v[j]
+                    if (r < spc[j]) & (not sc[j]):
+                        path[j] = g
+                        spc[j] = r
+                if cap[g] > 1:
+                    # the group's own columns are tight: at distance min_val, the minimum,
+                    # so they are scanned now (ties: any order is a valid Dijkstra order)
+                    for j in range(m):
+                        if row4col[j] == g and not sc[j]:
+                            spc[j] = min_val
+                            sc[j] = True
+                            scl[nsc] = j
+                            nsc += 1
+                while True:
+                    lowest = _INF
+                    jj = -1
+                    for j in range(m):
+                        s = spc[j]
+                        if not sc[j] and (s < lowest or (s == lowest and row4col[j] < 0
+                                                          and row4col[jj] >= 0)):
+                            lowest = s
+                            jj = j
+                    if lowest == _INF:
+                        for t in range(nsc):
+                            sc[scl[t]] = False
+                        for t in range(nsg):
+                            gs[sgl[t]] = False
+                        return cur
+                    min_val = lowest
+                    sc[jj] = True
+                    scl[nsc] = jj
+                    nsc += 1
+                    owner = row4col[jj]
+                    if owner < 0:
+                        sink = jj
+                        break
+                    if not gs[owner]:
+                        entry[owner] = jj
+                        g = owner
+                        break
+            for t in range(nsg):
+                g = sgl[t]
+                u[g] += min_val - dist[g]
+                gs[g] = False
+            for t in range(nsc):
+                j = scl[t]
+                v[j] -= min_val - spc[j]
+                sc[j] = False
+            j = sink
+            while True:
+                g = path[j]
+                row4col[j] = g
+                if g == cur:
+                    cnt[cur] += 1
+                    break
+                j = entry[g]
+    return -1
+
+
+def row_groups(prob, min_share=0.125):
+    """Groups of identical rows of a Normalised problem, or None when they save too little.
+
+    Identical rows have equal row minima, so only rows whose minimum repeats
+    are compared (a random projection, then an exact row comparison).
+    Returns ``(reps, members)``: representative rows and, per row, its group;
+    None unless the rows fall into at most ``(1 - min_share) n`` groups.
+    """
+    n, m = prob.shape
+    if n < 16:
+        return None
+    u0 = prob.u0
+    order = np.argsort(u0, kind="stable")
+    su = u0[order]
+    same = np.zeros(n, bool)
+    eq = su[1:] == su[:-1]
+    same[1:] |= eq
+    same[:-1] |= eq
+    if np.count_nonzero(same) < min_share * n:
+        return None
+    cand = np.sort(order[same])
+    h = _row_hash(prob.a, cand, np.random.default_rng(0).random(m))
+    key = np.lexsort((h, u0[cand]))
+    cand = cand[key]
+    members = np.arange(n)
+    _group_equal_rows(prob.a, cand, u0, h[key], members)
+    reps, inverse = np.unique(members, return_inverse=True)
+    if reps.size > (1.0 - min_share) * n:
+        return None
+    return reps.astype(np.int64), inverse.astype(np.int64)
+
+
+@njit(cache=True)
+def _row_hash(a, cand, w):
+    """``a[cand] @ w`` without copying the rows (equal rows hash equal)."""
+    m = a.shape[1]
+    out = np.empty(cand.size)
+    for t in range(cand.size):
+        i = cand[t]
+        s = 0.0
+        for j in range(m):
+            s += a[i, j] * w[j]
+        out[t] = s
+    return out
+
+
+def repeated_minima(u0, min_share=0.125) -> bool:
+    """At least ``min_share`` of the rows share their row minimum with another row (a
+    necessary condition for identical rows, :func:`row_groups`; O(n log n))."""
+    su = np.sort(u0)
+    eq = su[1:] == su[:-1]
+    return bool(eq.size and 2 * np.count_nonzero(eq) >= min_share * u0.size)
+
+
+@njit(cache=True)
+def _group_equal_rows(a, cand, u0, h, members):
+    """``members[i]`` = the first row of ``cand`` (sorted by ``(u0, h)``) equal to row i."""
+    m = a.shape[1]
+    start = 0
+    for t in range(1, cand.size + 1):
+        if t < cand.size and u0[cand[t]] == u0[cand[start]] and h[t] == h[start]:
+            continue
+        # rows cand[start:t] share (u0, h): group the exactly equal ones
+        for p in range(start, t):
+            i = cand[p]
+            if members[i] != i:
+                continue
+            for q in range(p + 1, t):
+                k = cand[q]
+                if members[k] != k:
+                    continue
+                same = True
+                for j in range(m):
+                    if a[i, j] != a[k, j]:
+                        same = False
+                        break
+                if same:
+                    members[k] = i
+        start = t
+
+
+def grouped_dense(prob, groups):
+    """Exact dense solve with identical rows grouped (:func:`group_sap`): ``(col4row, u, v)``
+    per row (every row of a group gets the group's potential), or None if a group could
+    not be augmented (infeasible: the caller's general path reports it)."""
+    n, m = prob.shape
+    reps, inverse = groups
+    ng = reps.size
+    cap = np.bincount(inverse, minlength=ng).astype(np.int64)
+    row4col = np.full(m, -1, np.int64)
+    cnt = np.zeros(ng, np.int64)
+    # the greedy zero matching of the normalisation, as groups
+    held = prob.col4row >= 0
+    rows = np.nonzero(held)[0]
+    row4col[prob.col4row[rows]] = inverse[rows]
+    np.add.at(cnt, inverse[rows], 1)
+    u = np.zeros(ng)
+    v = np.zeros(m)
+    bad = group_sap(prob.a, prob.sp, prob.u0, prob.v0, prob.sigma, reps, cap, u, v, row4col,
+                    cnt)
+    if bad >= 0:  # pragma: no cover - feasibility was checked by normalise
+        return None
+    # hand the columns of each group to its rows
+    col4row = np.full(n, -1, np.int64)
+    order = np.argsort(inverse, kind="stable")  # rows by group
+    starts = np.searchsorted(inverse[order], np.arange(ng))
+    cols = np.nonzero(row4col >= 0)[0]
+    corder = np.argsort(row4col[cols], kind="stable")
+    cols = cols[corder]
+    cstart = np.searchsorted(row4col[cols], np.arange(ng))
+    for g in range(ng):
+        k = cap[g]
+        col4row[order[starts[g]:starts[g] + k]] = cols[cstart[g]:cstart[g] + k]
+    return col4row, u[inverse], v

@@ -33,8 +33,9 @@ from .._results import ArraySpec, ResultRecord, frozen
 from .._validation import check_bool
 from ..errors import InvalidParameterError, SizeLimitError
 from ._certify import Certificate, certify
-from ._dense import small_solve
+from ._dense import repeated_minima, row_groups, small_solve
 from ._normalize import Normalised, as_cost_matrix, normalise
+from ._sparse import exact_dense
 
 __all__ = ["linear_sum_assignment", "solve_lsap", "LSAPResult", "METHODS", "AUTO_SPARSE_MIN",
            "AUTO_DENSE_MAX", "Answer", "MEMORY_LIMIT", "memory_estimate"]
@@ -66,8 +67,8 @@ EDGES_PER_ROW = {"auto": 128, "sparse": 512}
 #: 4 GiB as a simulation's limit (``optform.sim._guards.MEMORY_LIMIT``).
 MEMORY_LIMIT = 4 * 1024 ** 3
 #: Bytes per LP variable (one per allowed pair) of ``method="lp"``: cvxpy's problem data,
-#: HiGHS' model and solution (measured with ru_maxrss at N = 150-300: 330-420).
-LP_BYTES_PER_PAIR = 480
+#: HiGHS' model and solution (peak, measured with ru_maxrss at N = 150 and 300: 1160-1170).
+LP_BYTES_PER_PAIR = 1200
 
 
 class Answer(NamedTuple):
@@ -216,7 +217,7 @@ def memory_estimate(shape, dtype, contiguous: bool, method: str, has_inf: bool =
     if not contiguous:
         out["a float64 C-contiguous copy of the costs"] = 8.0 * pairs
     if method == "lsa":
-        out["the normalised matrix scipy solves"] = 8.0 * pairs
+        out["the reduced matrix scipy solves"] = 8.0 * pairs
     if method == "lp":
         out[f"the LP ({n * m} variables, {LP_BYTES_PER_PAIR} bytes each)"] = \
             LP_BYTES_PER_PAIR * pairs
@@ -291,9 +292,8 @@ def _zeros(prob: Normalised):
 
 
 def _dense(prob, stats) -> Answer:
-    """Greedy zero matching, augmenting row reduction, shortest augmenting paths."""
-    from ._sparse import exact_dense
-
+    """Greedy zero matching, augmenting row reduction, shortest augmenting paths
+    (identical rows grouped, :func:`._sparse.exact_dense`)."""
     col4row, u, v = exact_dense(prob)
     stats["greedy_matched"] = prob.matched
     return Answer(col4row, "dense", u, v)
@@ -365,6 +365,13 @@ def _by_auto(prob: Normalised, solver, stats: dict) -> Answer:
     if zeros is not None:
         return zeros
     n, m = prob.shape
+    if n - prob.matched > n * AUTO_TIES_FREE and repeated_minima(prob.u0):
+        groups = row_groups(prob)
+        if groups is not None:
+            # identical rows (vehicles sharing a position): one source per group
+            col4row, u, v = exact_dense(prob, groups)
+            stats["row_groups"] = int(groups[0].size)
+            return Answer(col4row, "dense", u, v)
     if n * m < AUTO_DENSE_MAX ** 2 or n - prob.matched <= n * AUTO_TIES_FREE or n < m:
         # small, tie-dominated, or rectangular (measured: the sparse method restarts cold
         # there and lost to dense shortest paths at every size)
@@ -575,7 +582,7 @@ def linear_sum_assignment(cost, maximize: bool = False, method: str = "auto", so
     SizeLimitError
         The solve would allocate more than :data:`MEMORY_LIMIT` beyond the
         caller's matrix (a non-contiguous or non-float64 matrix is copied once;
-        the LP needs about 480 bytes per pair); the message names the estimate
+        the LP needs about 1200 bytes per pair); the message names the estimate
         and the override ``allow_large=True``.
 
     Notes

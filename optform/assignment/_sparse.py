@@ -38,7 +38,6 @@ from ._certify import (
     certify,
     decide,
     floor_weight,
-    rectangular_terms,
     scan_certificate,
 )
 from ._normalize import bval
@@ -426,13 +425,14 @@ def _reduced_row(px, py, pz, gt, d, v, ui, squared, r):
 
 @njit(cache=True)
 def points_scan(p, g, squared, u, v, col4row, thr, limit, tol):
-    """:func:`._certify.scan_certificate` for point costs (the same outputs).
+    """:func:`._certify.scan_certificate` for point costs (the same outputs and bound).
 
     The costs ``d_ij`` are those of :func:`_pcost` on the scaled points: they
     are the problem's entries (no normalisation rounding), so a reduced cost
     ``r = (d - u_i) - v_j`` carries two roundings. The reduced costs of a row
-    are computed in one vectorised loop, the running minima, error bounds and
-    the hit count in a second; pairs are collected only on rows with a hit.
+    are computed in one vectorised loop, the column minima (widened by the
+    rounding bound) and the hit count in a second; pairs are collected only on
+    rows with a hit.
     """
     n, d = p.shape
     m = g.shape[0]
@@ -440,15 +440,17 @@ def points_scan(p, g, squared, u, v, col4row, thr, limit, tol):
     out_i = np.empty(limit, np.int64)
     out_j = np.empty(limit, np.int64)
     r = np.empty(m)
-    cmin = np.full(m, _INF)
+    clo = np.full(m, _INF)
+    own_hi = np.full(m, -_INF)
+    own_lo = np.full(m, _INF)
     cnt = 0
     got = 0
     kept = 0
     cut = max(thr, -tol)
     c = FLOAT_UNIT
-    tiny = 2.0 ** -1074
-    gap = 0.0
+    tiny = 2.0 ** -1073
     pb = 0.0
+    bad = False
     for i in range(n):
         px = p[i, 0]
         py = p[i, 1] if d > 1 else 0.0
@@ -456,25 +458,25 @@ def points_scan(p, g, squared, u, v, col4row, thr, limit, tol):
         ui = u[i]
         aui = abs(ui)
         ci = col4row[i]
+        if ci < 0 or own_hi[ci] > -_INF:
+            bad = True
+            continue
         _reduced_row(px, py, pz, gt, d, v, ui, squared, r)
         hits = 0
-        rowmin = _INF
         for j in range(m):
             rj = r[j]
-            cmin[j] = min(cmin[j], rj)
             hits += rj < cut
-            x = abs(rj + ui + v[j]) + aui + abs(rj)
-            t = rj - (c * x * (1.0 + 4.0 * c) + tiny)
+            # |d_ij| <= |r| + |u_i| + |v_j| (1 + 2c): the rounding of r is bounded by
+            # c (|d| + |u_i| + |r|) <= c (2 |r| + 2 |u_i| + |v_j|) (1 + 2c)
+            t = rj - (c * (1.0 + 4.0 * c) * (2.0 * abs(rj) + 2.0 * aui + abs(v[j])) + tiny)
             t = _INF if j == ci else t
-            rowmin = min(rowmin, t)
+            clo[j] = min(clo[j], t)
         dc = _pcost(p, g, i, ci, squared)
         rc = (dc - ui) - v[ci]
-        hi = rc + c * (abs(dc) + aui + abs(rc)) + tiny
+        e = c * (abs(dc) + aui + abs(rc)) + tiny
+        own_hi[ci] = rc + e
+        own_lo[ci] = rc - e
         pb += dc
-        lo = rowmin - 2.0 * c * abs(rowmin) if rowmin < _INF else _INF
-        dd = hi - lo
-        if dd > 0.0:
-            gap += dd * (1.0 + 2.0 * c) + tiny
         if hits == 0:
             continue
         for j in range(m):
@@ -485,8 +487,27 @@ def points_scan(p, g, squared, u, v, col4row, thr, limit, tol):
                     out_i[kept] = i
                     out_j[kept] = j
                     kept += 1
-    gap = gap * (1.0 + 4.0 * (n + 4) * c)
-    worst = cmin.min() if m else _INF
+    gap = 0.0
+    worst = _INF
+    for j in range(m):
+        lo = clo[j] - 2.0 * c * abs(clo[j]) if clo[j] < _INF else _INF
+        matched = own_hi[j] > -_INF
+        worst = min(worst, lo)
+        if n >= m:
+            dd = own_hi[j] - lo
+        elif matched:
+            mn = min(own_lo[j], lo)
+            dd = (v[j] + own_hi[j]) - min(0.0, v[j] + mn) + \
+                4.0 * c * (abs(v[j]) + abs(own_hi[j]) + abs(mn))
+        else:
+            t = v[j] + lo
+            dd = -t + 4.0 * c * (abs(v[j]) + abs(lo)) if t < 4.0 * c * (abs(v[j]) + abs(lo)) \
+                else 0.0
+        if dd > 0.0:
+            gap += dd * (1.0 + 2.0 * c) + tiny
+    gap = gap * (1.0 + 4.0 * (m + 4) * c)
+    if bad or not (gap < _INF):
+        gap = _INF
     return out_i[:kept], out_j[:kept], cnt, worst, got, gap, pb, 0.0, pb, pb
 
 
@@ -700,11 +721,25 @@ def _solve_loop(n, m, keys, edge_cost, scan, assess_fn, tol, max_rounds, stats, 
     return None
 
 
-def exact_dense(prob):
-    """Exact dense fallback on a Normalised problem: (col4row, u, v), certified."""
-    from ._dense import dense_arr, dense_sap
+def exact_dense(prob, groups=None):
+    """The exact dense solver on a Normalised problem: ``(col4row, u, v)``.
+
+    Rows that come in groups of identical rows (``groups`` from
+    :func:`._dense.row_groups`, found here when the greedy zero matching leaves
+    work and row minima repeat) are solved as one source each
+    (:func:`._dense.group_sap`); otherwise augmenting row reduction and shortest
+    augmenting paths (:func:`._dense.dense_arr`, :func:`._dense.dense_sap`).
+    """
+    from ._dense import dense_arr, dense_sap, grouped_dense, repeated_minima, row_groups
 
     n, m = prob.shape
+    if groups is None and n - prob.matched > n / 128 and n >= 16 and \
+            repeated_minima(prob.u0):
+        groups = row_groups(prob)
+    if groups is not None:
+        out = grouped_dense(prob, groups)
+        if out is not None:
+            return out
     u = np.zeros(n)
     v = np.zeros(m)
     col4row = prob.col4row.copy()
@@ -755,8 +790,7 @@ def solve_dense_sparse(prob, k=16, max_rounds=10, keys=None, max_edges=None, fal
         return scan_certificate(a, sp, u0, v0, sigma, u, v, col4row, thr, limit, tol)
 
     def assess_fn(col4row, v, out):
-        gap = out[5] + rectangular_terms(v, col4row, n, m)
-        return decide(gap, out[6], out[7], out[8], out[9], sigma, sp, "float64")
+        return decide(out[5], out[6], out[7], out[8], out[9], sigma, sp, "float64")
 
     def expand(tr, kk):
         nb, _ = knn_dense(a, sp, u0, v0, sigma, np.asarray(tr, np.int64), kk, 0)
@@ -803,7 +837,7 @@ def deficiency(n, m, keys):
 
 
 def solve_points_sparse(p, g, squared=False, k=None, max_rounds=10, local_only=False,
-                        max_edges=None, fallback=None):
+                        max_edges=None, fallback=None, check_size=None):
     """Optimal assignment of points ``p`` (n, d) to points ``g`` (m, d), n <= m.
 
     Cost ``|p_i - g_j|`` (or squared), computed from centred, power-of-two
@@ -852,8 +886,7 @@ def solve_points_sparse(p, g, squared=False, k=None, max_rounds=10, local_only=F
         return points_scan(ps, gs, squared, u, v, col4row, thr, limit, tol)
 
     def assess_fn(col4row, v, out):
-        gap = out[5] + rectangular_terms(v, col4row, n, m)
-        return decide(gap, out[6], out[7], out[8], out[9], 1.0, 1.0, "float64",
+        return decide(out[5], out[6], out[7], out[8], out[9], 1.0, 1.0, "float64",
                       floor_weight(True))
 
     def expand(tr, kk):
@@ -868,6 +901,8 @@ def solve_points_sparse(p, g, squared=False, k=None, max_rounds=10, local_only=F
         from ._normalize import normalise
 
         stats.fallback = True
+        if check_size is not None:
+            check_size()
         prob = normalise(cdist(ps, gs, "sqeuclidean" if squared else "euclidean"))
         col4row, u, v = (fallback or exact_dense)(prob)
         cert = certify(prob, col4row, u, v)

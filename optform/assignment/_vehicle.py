@@ -15,9 +15,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._results import ArraySpec, ResultRecord, axes_for, frozen
-from .._validation import as_positions, check_choice, check_positive, describe
+from .._validation import as_positions, check_bool, check_choice, check_positive, describe
 from ..errors import DisconnectedGraphError, InvalidParameterError, ShapeMismatchError
-from ._lsap import AUTO_SPARSE_MIN, linear_sum_assignment, solve_lsap
+from ._lsap import (
+    AUTO_SPARSE_MIN,
+    LP_BYTES_PER_PAIR,
+    _check_memory,
+    linear_sum_assignment,
+    solve_lsap,
+)
 
 __all__ = ["AssignmentResult", "assign", "permute_formation", "cost_matrix", "COSTS",
            "OBJECTIVES", "VEHICLE_METHODS"]
@@ -286,7 +292,7 @@ def _adjacency(n, graph):
 
 def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", known=None,
            graph=None, method: str = "auto", solver: str | None = None,
-           eps: float | None = None) -> AssignmentResult:
+           eps: float | None = None, *, allow_large: bool = False) -> AssignmentResult:
     """Assign each vehicle a formation slot ([P] eqs 51-56).
 
     Parameters
@@ -320,6 +326,11 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
         cvxpy solver for ``method="lp"``.
     eps : float, optional
         Bid increment of ``method="distributed"`` (or final epsilon of ``"auction"``).
+    allow_large : bool, keyword-only
+        Build the dense ``N x M`` cost matrix (and solve) even when the estimated
+        memory exceeds :data:`optform.assignment.MEMORY_LIMIT`; otherwise
+        :class:`~optform.errors.SizeLimitError` names the estimate (``"auto"`` and
+        ``"sparse"`` build it only if the candidate graphs fail).
 
     Returns
     -------
@@ -340,6 +351,18 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
         raise ShapeMismatchError(f"slots has {m} rows: expected at least one per vehicle ({n})")
     if eps is not None:
         check_positive("eps", eps)
+    allow_large = check_bool("allow_large", allow_large)
+    dense_always = method not in ("auto", "sparse") or (objective == "sum" and method == "auto"
+                                                        and n < AUTO_SPARSE_MIN)
+
+    def check_dense(what="the dense cost matrix"):
+        _check_memory({f"{what} ({n} x {m} float64)": 8.0 * n * m,
+                       **({"the LP": LP_BYTES_PER_PAIR * float(n) * m} if method == "lp"
+                          else {})},
+                      f"assign(method={method!r}) of {n} vehicles to {m} slots", allow_large)
+
+    if dense_always:
+        check_dense()
     learn, adj = _learn_rounds(n, known, graph)
     stats: dict = {"slots": m}
     messages = gap = None
@@ -404,7 +427,8 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
             res = solve_points_sparse(
                 p, g, squared=squared, local_only=method == "auto",
                 max_edges=EDGES_PER_ROW[method] * n,
-                fallback=_auction_fallback if method == "auto" and n == m else None)
+                fallback=_auction_fallback if method == "auto" and n == m else None,
+                check_size=lambda: check_dense("the dense fallback's cost matrix"))
         if res is not None:
             col4row, _, _, st, scale = res
             stats.update(st.to_dict())
@@ -426,7 +450,9 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
             else:
                 if method == "auto" and n >= AUTO_SPARSE_MIN:
                     stats["knn_full_matching"] = False
-                lres = solve_lsap(_costs(p, g, cost), method=method, solver=solver)
+                    check_dense()
+                lres = solve_lsap(_costs(p, g, cost), method=method, solver=solver,
+                                  allow_large=allow_large)
                 col4row = lres.col_ind
                 used = lres.method
                 certified, gap_bound = lres.certified, lres.gap_bound
