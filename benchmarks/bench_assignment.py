@@ -1,51 +1,56 @@
-"""Assignment solvers side by side (issues 4, 15): optform against scipy, lap and OR-Tools.
+"""Assignment solvers side by side (issues 4, 15, 24): optform against scipy, lap and OR-Tools.
 
 Run from the repository root::
 
-    python benchmarks/bench_assignment.py             # the whole grid (long: about an hour)
-    python benchmarks/bench_assignment.py --quick     # N = 8, 64, 256, one seed (a few minutes)
-    python benchmarks/bench_assignment.py --sizes 1024 --families uniform,clustered --seeds 3
-    python benchmarks/bench_assignment.py --sections matrix,bottleneck --json
+    python benchmarks/bench_assignment.py             # the issue-24 grid and every section
+    python benchmarks/bench_assignment.py --quick     # N = 64, 256, 2 seeds, 3 rounds
+    python benchmarks/bench_assignment.py --sections matrix --sizes 1024 --families uniform
+    python benchmarks/bench_assignment.py --sections bottleneck --json
 
 Sections (``--sections``, default all):
 
 ``matrix``
-    Cost-matrix families (dense uniform, points in 2-D / 3-D, clustered,
-    separated, all-equal, integer ties 0..3, duplicated points, grid, rank
-    one, rectangular n x 1.125 n, scaled by 1e-9, offset by 1e8) solved by the
-    peers (scipy ``linear_sum_assignment``, ``lap.lapjv``, OR-Tools
-    ``SimpleLinearSumAssignment`` on costs rounded to integers up to 1e7,
-    dummy rows when rectangular) and by optform's ``auto`` and ``sparse``
-    (``solve_lsap``, so the back end used and any fallback are known), and
-    ``assign`` from the points where the family has them (its time includes
-    everything it does from the points). Per (family, N): median over seeds of
-    each solver's median time, ``ratio`` = optform auto / fastest peer (1.1 is
-    the target), ``spread`` = slowest / fastest seed of auto, ``first`` = the
-    first call on a new instance (no warm-up), fallbacks over the seeds, the
-    largest optimality gap (total - scipy's optimum, relative to scipy's
-    total), and a verdict that names the reason wherever auto misses 1.1x.
+    The issue-24 grid (``--families``, default: uniform, 2-D Euclidean points,
+    2-D squared Euclidean points, clustered points, all-equal, integer ties
+    0..9, duplicated points, rank one; at N = 256, 1024, 2048; more families
+    with ``--families``) solved by the peers (scipy ``linear_sum_assignment``,
+    ``lap.lapjv``, OR-Tools ``SimpleLinearSumAssignment`` on costs rounded to
+    integers up to 1e7, dummy rows when rectangular) and by optform's
+    ``linear_sum_assignment`` (``method="auto"``, the default: validation,
+    normalisation, solve and certificate included). Each seed is timed in
+    ``--repeat`` rounds (default 7), every case once per round, interleaved in
+    this process; a peer slower than 4x the fastest in the warm-up round is
+    timed in 3 rounds only (its ratio is far from deciding anything). Per
+    (family, N): the median over seeds of each solver's median time,
+    ``auto`` = optform / fastest peer (target <= 1.0), ``seed swing`` =
+    largest / smallest of optform's per-seed ratios to the fastest peer (a
+    dispatch that swings changes back end between seeds), the back ends
+    used, ``cert %`` = the float64 certificate scan of auto's answer as a
+    share of auto's time, fallbacks, the largest gap to scipy's total
+    (relative) and a verdict.
+``memory``
+    Extra peak resident memory of one solve in a fresh subprocess (ru_maxrss
+    after the solve minus before, with the matrix already built), every
+    family of the grid at N = 2048.
+``bottleneck``
+    ``assign(objective="bottleneck")`` against ``assign(objective="sum")`` on
+    the same points at N = 2000: uniform, clustered (8 tight clusters of
+    vehicles, slots spread), duplicated, separated sets, a grid, points on a
+    line, a line embedded in 2-D; Euclidean and squared costs. Target: within 3x.
 ``knn``
     The same k-nearest graph optform's sparse method starts from, given to
     ``lap.lapmod`` and to scipy's ``min_weight_full_bipartite_matching``
     (both exact on the graph only: their gap to the dense optimum is shown),
-    each in a guarded subprocess with a timeout (the latter ran > 60 s on a
-    feasible 64 x 64 graph).
-``memory``
-    Extra peak resident memory of one solve in a fresh subprocess (ru_maxrss
-    after the solve minus before, with the matrix already built).
+    each in a guarded subprocess with a timeout.
 ``first``
     First call in a fresh process (imports, numba cache load, solve) at one size.
-``bottleneck``
-    ``assign(objective="bottleneck")`` against ``assign(objective="sum")`` on
-    the same points (2-D uniform, points on a line): target within 2x.
 ``lp``
     ``method="lp"``: first solve, re-solve of the kept model (fresh, basis
     discarded), re-solve through cvxpy, and ``scipy.optimize.linprog(method=
     "highs")`` on the same LP; and two threads solving at once with the HiGHS
     lock against without it (the unlocked run in a guarded subprocess).
 
-BLAS pools are pinned to one thread (benchmarks/_runner.single_thread); peers
-run interleaved, round by round, in one process (benchmarks/_runner.compare).
+BLAS pools are pinned to one thread (benchmarks/_runner.single_thread).
 ``lap`` and ``ortools`` are optional (``pip install optform[bench]``): when one
 is missing, one line says so and its columns are skipped.
 """
@@ -75,7 +80,12 @@ from scipy.optimize import linear_sum_assignment as scipy_lsa  # noqa: E402
 from scipy.spatial.distance import cdist  # noqa: E402
 
 from benchmarks._runner import compare, print_table, single_thread  # noqa: E402
-from optform.assignment import AssignmentLP, assign, solve_lsap  # noqa: E402
+from optform.assignment import (  # noqa: E402
+    AssignmentLP,
+    assign,
+    linear_sum_assignment,
+    solve_lsap,
+)
 
 try:
     import lap  # noqa: E402
@@ -86,12 +96,16 @@ try:
 except ImportError:  # pragma: no cover - optional peer
     _ola = None
 
-TARGET = 1.1
-#: Families where scipy and lap take minutes at N >= 2048: one seed, one timed call.
-SLOW_FAMILIES = ("rank-1", "separated")
-FAMILIES = ("uniform", "points-2d", "points-2d-sq", "points-3d", "clustered", "separated",
-            "all-equal", "integers-0-3", "duplicated", "grid", "rank-1", "rectangular",
-            "scaled-1e-9", "offset-1e8")
+TARGET = 1.0
+#: The issue-24 grid: these families at these sizes.
+GRID_FAMILIES = ("uniform", "points-2d", "points-2d-sq", "clustered", "all-equal",
+                 "integers-0-9", "duplicated", "rank-1")
+GRID_SIZES = (256, 1024, 2048)
+FAMILIES = GRID_FAMILIES + ("points-3d", "separated", "integers-0-3", "grid", "rectangular",
+                            "scaled-1e-9", "offset-1e8")
+#: A peer slower than this many times the fastest in the warm-up round gets SLOW_ROUNDS.
+SLOW_FACTOR = 4.0
+SLOW_ROUNDS = 3
 
 
 # --------------------------------------------------------------------------- instances
@@ -126,6 +140,8 @@ def instance(family, n, seed):
         c = np.full((n, n), 3.0)
     elif family == "integers-0-3":
         c = rng.integers(0, 4, (n, n)).astype(float)
+    elif family == "integers-0-9":
+        c = rng.integers(0, 10, (n, n)).astype(float)
     elif family == "duplicated":
         p = np.repeat(rng.random((n // 4 + 1, 2)), 4, axis=0)[:n]
         g = rng.random((n, 2))
@@ -203,46 +219,66 @@ def looped(fn, reps):
 
 
 # --------------------------------------------------------------------------- verdicts
-# Why auto is not within 1.1x of the fastest peer where it is not: measured, see README.
-REASONS = {
-    "small": "fixed cost of validation, normalisation and the certificate (~10-30 us) on a "
-             "peer call of a few us",
-    "rank-1": "rank one: exact auction + repair; OR-Tools' cost scaling is the better method here",
-    "separated": "separated sets: exact auction + repair vs OR-Tools' cost scaling",
-    "clustered": "unequal clusters: the optimum is not local; auction + repair",
-}
-
-
-def verdict(family, n, ratio):
+def verdict(ratio):
     if not np.isfinite(ratio):
         return "no peer"
-    if ratio <= TARGET:
-        return "within 1.1x"
-    if n <= 64:
-        return REASONS["small"]
-    return REASONS.get(family, "slower: not explained yet")
+    return "met" if ratio <= TARGET else f"missed ({ratio:.2f}x)"
 
 
 # --------------------------------------------------------------------------- section: matrix
+def timed_rounds(cases, repeat, reps):
+    """Interleaved rounds: every case once per round; a case slower than SLOW_FACTOR x the
+    fastest in the warm-up round runs SLOW_ROUNDS rounds only. Returns {name: [s, ...]}."""
+    warm = {}
+    for name, fn in cases.items():
+        t0 = time.perf_counter()
+        fn()
+        warm[name] = time.perf_counter() - t0
+    fastest = min(warm.values())
+    times = {name: [] for name in cases}
+    for r in range(repeat):
+        for name, fn in cases.items():
+            if r >= SLOW_ROUNDS and name != "auto" and warm[name] > SLOW_FACTOR * fastest:
+                continue
+            t0 = time.perf_counter()
+            for _ in range(reps):
+                fn()
+            times[name].append((time.perf_counter() - t0) / reps)
+    return times
+
+
+def certificate_seconds(c):
+    """Seconds of the float64 certificate scan of auto's answer (the scan auto runs once)."""
+    from optform.assignment._certify import certify_float
+    from optform.assignment._normalize import normalise
+    from optform.assignment._sparse import exact_dense
+
+    prob = normalise(c)
+    col4row, u, v = exact_dense(prob)
+    ts = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        certify_float(prob, col4row, u, v)
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts)
+
+
 def matrix_rows(sizes, families, seeds, repeat):
     rows = []
     peer_fns = peers()
     for n in sizes:
         for fam in families:
             per = {}
-            firsts, fallbacks, vias, gaps = [], 0, set(), {}
-            slow = n >= 2048 and fam in SLOW_FAMILIES  # peers take minutes: one seed, one call
-            for seed in seeds[:1] if slow else seeds:
-                c, pts = instance(fam, n, seed)
+            ratios, fallbacks, vias, gaps, certs = [], 0, set(), {}, []
+            for seed in seeds:
+                c, _ = instance(fam, n, seed)
                 if c.shape[0] > c.shape[1]:
                     c = c.T
-                ref = total(c, scipy_lsa(c)[1]) if not slow else None
-                t0 = time.perf_counter()
-                res = solve_lsap(c, method="auto")
-                firsts.append(time.perf_counter() - t0)
+                res = solve_lsap(c)  # the default method: auto
                 fallbacks += bool(res.fallback)
-                vias.add(res.method)
-                reps = max(1, int(2e4 / (n * n)))
+                vias.add(res.method if res.verification in ("float64", "none")
+                         else f"{res.method}({res.verification})")
+                reps = max(1, int(2e5 / (n * n)))
                 outs = {}
 
                 def keep(name, fn):
@@ -253,18 +289,18 @@ def matrix_rows(sizes, families, seeds, repeat):
                     return run
 
                 cases = {name: keep(name, lambda fn=fn: fn(c)) for name, fn in peer_fns.items()}
-                cases["auto"] = keep("auto", lambda: solve_lsap(c, method="auto").col_ind)
-                cases["sparse"] = lambda: solve_lsap(c, method="sparse").col_ind
-                if pts is not None:
-                    p, g, kind = pts
-                    cases["assign"] = keep("assign", lambda: assign(p, g, cost=kind).slot_of)
-                timed = {k: looped(f, reps) for k, f in cases.items()}
+                cases["auto"] = keep("auto", lambda: linear_sum_assignment(c)[1])
                 with single_thread():
-                    res_t = compare(timed, repeat=1 if slow else repeat, warmup=not slow)
-                for x in res_t:
-                    per.setdefault(x["case"], []).append(x["median_s"] / reps)
-                if ref is None:
-                    ref = total(c, np.asarray(outs["scipy"]))
+                    times = timed_rounds(cases, repeat, reps)
+                    certs.append(certificate_seconds(c))
+                med = {k: statistics.median(v) for k, v in times.items()}
+                for k, v in med.items():
+                    per.setdefault(k, []).append(v)
+                best_seed = min((k for k in med if k != "auto"), key=lambda k: med[k],
+                                default=None)
+                if best_seed:
+                    ratios.append(med["auto"] / med[best_seed])
+                ref = total(c, np.asarray(outs["scipy"]))
                 for name, col in outs.items():
                     col = np.asarray(col)
                     ok = np.unique(col).size == col.size
@@ -274,23 +310,21 @@ def matrix_rows(sizes, families, seeds, repeat):
             peer_names = [k for k in peer_fns if k in med]
             best = min(peer_names, key=lambda k: med[k]) if peer_names else None
             ratio = med["auto"] / med[best] if best else float("nan")
-            autos = per["auto"]
             row = {"N": n, "family": fam, "fastest peer": best or "-",
                    "peer s": med[best] if best else float("nan")}
             for k in ("scipy", "lap.lapjv", "ortools"):
                 row[k] = med[k] / med[best] if k in med and best else ""
             row["auto"] = ratio
-            row["sparse"] = med["sparse"] / med[best] if best else ""
-            row["assign"] = med["assign"] / med[best] if "assign" in med and best else ""
-            row["auto via"] = "/".join(sorted(vias))
-            row["spread"] = max(autos) / min(autos)
-            row["first s"] = statistics.median(firsts)
-            row["fallbacks"] = f"{fallbacks}/{len(firsts)}"
+            row["auto s"] = med["auto"]
+            row["seed swing"] = max(ratios) / min(ratios) if ratios else float("nan")
+            row["via"] = "/".join(sorted(vias))
+            row["cert %"] = 100.0 * statistics.median(certs) / med["auto"]
+            row["fallbacks"] = f"{fallbacks}/{len(seeds)}"
             row["gap auto"] = gaps.get("auto", float("nan"))
-            row["gap ortools"] = gaps.get("ortools", "")
-            row["verdict"] = verdict(fam, n, ratio)
+            row["verdict"] = verdict(ratio)
             rows.append(row)
-            print(f"# done matrix N={n} {fam}", file=sys.stderr, flush=True)
+            print(f"# done matrix N={n} {fam}: auto {ratio:.3g}x {best}", file=sys.stderr,
+                  flush=True)
     return rows
 
 
@@ -427,18 +461,31 @@ def first_call_rows(n, timeout):
 
 
 # --------------------------------------------------------------------------- bottleneck
-def bottleneck_rows(sizes, repeat):
+BOTTLENECK_LAYOUTS = ("2-D uniform", "clustered", "duplicated", "separated", "grid", "line",
+                      "line (2-D, y = 0)")
+
+
+def layout_points(layout, n, seed=0):
+    """``(vehicles, slots)`` of a bottleneck layout (the matrix families' point sets)."""
+    rng = np.random.default_rng(seed * 7919 + n)
+    if layout == "2-D uniform":
+        return rng.random((n, 2)), rng.random((n, 2))
+    if layout == "line":
+        return rng.random(n), rng.random(n)
+    if layout == "line (2-D, y = 0)":
+        return (np.stack([rng.random(n), np.zeros(n)], 1),
+                np.stack([rng.random(n), np.zeros(n)], 1))
+    fam = {"clustered": "clustered", "duplicated": "duplicated", "separated": "separated",
+           "grid": "grid"}[layout]
+    _, (p, g, _) = instance(fam, n, seed)
+    return p, g
+
+
+def bottleneck_rows(sizes, repeat, layouts=BOTTLENECK_LAYOUTS):
     rows = []
     for n in sizes:
-        for layout in ("2-D uniform", "line", "line (2-D, y = 0)"):
-            rng = np.random.default_rng(n)
-            if layout == "2-D uniform":
-                p, g = rng.random((n, 2)), rng.random((n, 2))
-            elif layout == "line":
-                p, g = rng.random(n), rng.random(n)
-            else:
-                p = np.stack([rng.random(n), np.zeros(n)], 1)
-                g = np.stack([rng.random(n), np.zeros(n)], 1)
+        for layout in layouts:
+            p, g = layout_points(layout, n)
             for cost in ("euclidean", "sqeuclidean"):
                 cases = {"sum": lambda: assign(p, g, cost=cost),
                          "bottleneck": lambda: assign(p, g, cost=cost, objective="bottleneck")}
@@ -447,12 +494,16 @@ def bottleneck_rows(sizes, repeat):
                     res = compare({k: looped(f, reps) for k, f in cases.items()}, repeat=repeat)
                 med = {x["case"]: x["median_s"] / reps for x in res}
                 b = cases["bottleneck"]()
+                s_ = cases["sum"]()
                 rows.append({"N": n, "points": layout, "cost": cost, "sum s": med["sum"],
                              "bottleneck s": med["bottleneck"],
                              "ratio": med["bottleneck"] / med["sum"],
-                             "target": "met" if med["bottleneck"] <= 2 * med["sum"] else "missed",
-                             "longest": b.longest, "via": b.method})
-            print(f"# done bottleneck N={n}", file=sys.stderr, flush=True)
+                             "target (3x)": "met" if med["bottleneck"] <= 3 * med["sum"]
+                             else "missed",
+                             "longest": b.longest, "sum's longest": s_.longest,
+                             "via": b.method + "/" + str(b.stats.get("tiebreak_method", "-")),
+                             "certified": b.certified})
+                print(f"# done bottleneck N={n} {layout} {cost}", file=sys.stderr, flush=True)
     return rows
 
 
@@ -508,12 +559,12 @@ def lp_thread_rows(n, calls, timeout):
             L.HIGHS_LOCK = contextlib.nullcontext()
         rng = np.random.default_rng(1)
         mats = [rng.random(({n}, {n})) for _ in range(4)]
-        linear_sum_assignment(mats[0])
+        linear_sum_assignment(mats[0], method="lp")
         bad = []
         def work(k):
             for t in range({calls}):
                 c = mats[(k + t) % 4]
-                r, col = linear_sum_assignment(c)
+                r, col = linear_sum_assignment(c, method="lp")
                 from scipy.optimize import linear_sum_assignment as s
                 if abs(c[r, col].sum() - c[s(c)].sum()) > 1e-9: bad.append(1)
         ths = [threading.Thread(target=work, args=(k,)) for k in range(2)]
@@ -536,13 +587,15 @@ def lp_thread_rows(n, calls, timeout):
 # --------------------------------------------------------------------------- main
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="N = 8, 64, 256, one seed, short sections")
+    ap.add_argument("--quick", action="store_true",
+                    help="N = 64, 256, 2 seeds, 3 rounds; short sections")
     ap.add_argument("--json", action="store_true", help="print JSON rows")
     ap.add_argument("--sizes", default=None, help="comma-separated N for the matrix section")
-    ap.add_argument("--families", default=None, help="comma-separated families: " + ", ".join(FAMILIES))
+    ap.add_argument("--families", default=None,
+                    help="comma-separated families: " + ", ".join(FAMILIES))
     ap.add_argument("--seeds", type=int, default=None, help="seeds per (family, N)")
     ap.add_argument("--repeat", type=int, default=None, help="timed rounds per seed")
-    ap.add_argument("--sections", default="matrix,knn,memory,first,bottleneck,lp")
+    ap.add_argument("--sections", default="matrix,memory,bottleneck,knn,first,lp")
     ap.add_argument("--timeout", type=float, default=60.0, help="guarded subprocess timeout, s")
     args = ap.parse_args(argv)
     warnings.filterwarnings("ignore")
@@ -551,25 +604,27 @@ def main(argv=None):
         print(note, file=sys.stderr)
     sections = set(args.sections.split(","))
     if args.quick:
-        sizes, seeds, repeat = [8, 64, 256], 1, 3
-        knn_sizes, mem_n, b_sizes, lp_sizes = [64, 256], 256, [256, 600], [64]
+        sizes, seeds, repeat = [64, 256], 2, 3
+        knn_sizes, mem_n, b_sizes, lp_sizes = [64, 256], 256, [400], [64]
     else:
-        sizes, seeds, repeat = [8, 64, 256, 1024, 2048, 4096], 3, 3
-        knn_sizes, mem_n, b_sizes, lp_sizes = [64, 1024], 4096, [256, 600, 1024, 2048, 4096], \
-            [64, 256, 512]
+        sizes, seeds, repeat = list(GRID_SIZES), 3, 7
+        knn_sizes, mem_n, b_sizes, lp_sizes = [64, 1024], 2048, [2000], [64, 256, 512]
     if args.sizes:
         sizes = [int(x) for x in args.sizes.split(",")]
     if args.seeds:
         seeds = args.seeds
     if args.repeat:
         repeat = args.repeat
-    families = args.families.split(",") if args.families else list(FAMILIES)
+    families = args.families.split(",") if args.families else list(GRID_FAMILIES)
+    for fam in families:
+        if fam not in FAMILIES:
+            raise SystemExit(f"unknown family {fam!r}: expected one of {', '.join(FAMILIES)}")
     # compile the numba kernels outside the timings
     for fam in families:
         c, pts = instance(fam, 300, 99)
-        solve_lsap(c, method="auto")
-        solve_lsap(c, method="sparse")
-        solve_lsap(c, method="auction")
+        for method in ("auto", "sparse", "auction"):
+            solve_lsap(c, method=method)
+        solve_lsap(c[:, :299])
         if pts is not None:
             assign(pts[0], pts[1], cost=pts[2])
             assign(pts[0], pts[1], cost=pts[2], objective="bottleneck")
@@ -577,21 +632,19 @@ def main(argv=None):
     if "matrix" in sections:
         rows = matrix_rows(sizes, families, list(range(seeds)), repeat)
         out.append(("matrix families: seconds of the fastest peer, others as ratios to it", rows))
+    if "memory" in sections:
+        rows = memory_rows(mem_n, families, args.timeout * 10)
+        out.append(("extra peak RSS of one solve (MiB), fresh subprocess", rows))
+    if "bottleneck" in sections:
+        out.append(("bottleneck vs sum objective, assign from points (s)",
+                    bottleneck_rows(b_sizes, repeat)))
     if "knn" in sections:
         rows = knn_rows(knn_sizes, [f for f in families if f in ("uniform", "points-2d", "clustered",
                                                                "duplicated", "rank-1")], args.timeout)
         out.append(("the same k-nearest graph given to lap.lapmod and scipy's "
                     "min_weight_full_bipartite_matching (guarded subprocesses)", rows))
-    if "memory" in sections:
-        rows = memory_rows(mem_n, [f for f in families if f in ("uniform", "points-2d", "clustered",
-                                                              "rectangular", "rank-1")],
-                           args.timeout * 10)
-        out.append(("extra peak RSS of one solve (MiB), fresh subprocess", rows))
     if "first" in sections:
         out.append(("first call in a fresh process (s)", first_call_rows(1024, args.timeout)))
-    if "bottleneck" in sections:
-        out.append(("bottleneck vs sum objective, assign from points (s)",
-                    bottleneck_rows(b_sizes, repeat)))
     if "lp" in sections:
         out.append(("method='lp': re-solve of the kept model vs fresh solves and linprog (s)",
                     lp_rows(lp_sizes, 2 if args.quick else 3)))

@@ -5,8 +5,8 @@ Rows (vehicles) bid for columns (slots): a bid for the column minimising
 phase every row is within ``eps`` of its best column (eps-complementary
 slackness), so the total is within ``n * eps`` of the optimum (Bertsekas, "The
 auction algorithm", 1988). The auction runs on the normalised costs ``b`` of
-:mod:`._normalize` (evaluated on the fly, no copy), so ``eps`` is relative to
-the cost scale. A rectangular problem gets ``m - n`` implicit dummy rows of
+:mod:`._normalize` (materialised once), so ``eps`` is relative to the cost
+scale. A rectangular problem gets ``m - n`` implicit dummy rows of
 cost 0 (no padded matrix is built).
 
 :func:`exact_auction` turns the eps-optimal answer into an exact one: the
@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit
 
 from .._results import ArraySpec, ResultRecord, frozen
-from ._normalize import bval, normalise
+from ._normalize import normalise
 
 __all__ = ["AuctionResult", "auction_assignment", "exact_auction", "dense_auction"]
 
@@ -34,14 +34,15 @@ _INF = np.inf
 
 
 @njit(cache=True)
-def dense_auction(a, sp, u0, v0, sigma, price, eps0, eps_final, factor, max_bids):
+def dense_auction(b, price, eps0, eps_final, factor, max_bids):
     """eps-scaling forward auction on the normalised costs; prices updated in place.
 
-    ``a`` is ``(n, m)``, ``n <= m``; rows ``n..m-1`` are dummies of cost 0.
+    ``b`` is the ``(n, m)`` normalised matrix, ``n <= m``; rows ``n..m-1`` are
+    dummies of cost 0.
     Returns ``(col4row (m,), ok, bids, phases, eps)``; ``ok`` is False when the
     bid budget ran out (then ``col4row`` is partial).
     """
-    n, m = a.shape
+    n, m = b.shape
     owner = np.full(m, -1, np.int64)
     col = np.full(m, -1, np.int64)
     stack = np.empty(m, np.int64)
@@ -62,9 +63,8 @@ def dense_auction(a, sp, u0, v0, sigma, price, eps0, eps_final, factor, max_bids
             second = _INF
             bj = -1
             if i < n:
-                u0i = u0[i]
                 for j in range(m):
-                    val = bval(a[i, j], sp, u0i, v0[j], sigma) + price[j]
+                    val = b[i, j] + price[j]
                     if val < second:
                         if val < best:
                             second = best
@@ -239,8 +239,7 @@ def auction_assignment(cost, eps: float | None = None, factor: float = 5.0) -> A
     price = np.zeros(m)
     bmax = max(prob.bmax, 1e-300)
     col, ok, bids, phases, eps_used = dense_auction(
-        prob.a, prob.sp, prob.u0, prob.v0, prob.sigma, price, max(bmax / factor, eps_b),
-        eps_b, factor, 1 << 62)
+        prob.b(), price, max(bmax / factor, eps_b), eps_b, factor, 1 << 62)
     prices = price / prob.sigma - prob.v0
     eps_cost = eps_used / prob.sigma
     return AuctionResult(
@@ -266,7 +265,7 @@ def exact_auction(prob, factor: float = 6.0, eps_rel: float = 1e-7, max_bids=Non
     price = np.zeros(m)
     bmax = max(prob.bmax, 1e-300)
     budget = 200 * m if max_bids is None else int(max_bids)
-    col, ok, bids, _, _ = dense_auction(prob.a, prob.sp, prob.u0, prob.v0, prob.sigma, price,
-                                        bmax / 4.0, bmax * eps_rel, factor, budget)
+    col, ok, bids, _, _ = dense_auction(prob.b(), price, bmax / 4.0, bmax * eps_rel, factor,
+                                        budget)
     col4row, u, v, released = repair(prob, col if n < m else col[:n], -price)
     return col4row, u, v, {"bids": int(bids), "released": released, "auction_ok": bool(ok)}

@@ -37,8 +37,8 @@ __all__ = ["bottleneck_assignment", "bottleneck_points", "sorted_matching_1d"]
 
 _INF = np.inf
 _K = 16
-#: Below this many pairs ``bottleneck_points`` works on the distance matrix.
-_DENSE_MAX = 512 * 512
+#: Up to this many pairs ``bottleneck_points`` works on the distance matrix (128 MiB).
+_DENSE_MAX = 1 << 24
 
 
 @njit(cache=True)
@@ -136,6 +136,201 @@ def hopcroft_karp(n, m, indptr, indices, col4row, row4col):
                     cstack[top] = j
                     top += 1
                     stack[top] = i2
+
+
+@njit(cache=True)
+def dense_hopcroft_karp(d, t, col4row, row4col):
+    """:func:`hopcroft_karp` on the graph ``{(i, j): d_ij <= t}`` of a dense ``(n, m)`` matrix,
+    read in place (no edge list is built); starts from the (valid) matching given."""
+    n, m = d.shape
+    big = n + 1
+    dist = np.empty(n, np.int64)
+    queue = np.empty(n, np.int64)
+    ptr = np.empty(n, np.int64)
+    stack = np.empty(n, np.int64)
+    cstack = np.empty(n, np.int64)
+    size = 0
+    for i in range(n):
+        if col4row[i] >= 0:
+            size += 1
+    while True:
+        head = 0
+        tail = 0
+        for i in range(n):
+            if col4row[i] < 0:
+                dist[i] = 0
+                queue[tail] = i
+                tail += 1
+            else:
+                dist[i] = big
+        limit = big
+        while head < tail:
+            i = queue[head]
+            head += 1
+            if dist[i] >= limit:
+                continue
+            for j in range(m):
+                if d[i, j] <= t:
+                    i2 = row4col[j]
+                    if i2 < 0:
+                        if limit == big:
+                            limit = dist[i] + 1
+                    elif dist[i2] == big:
+                        dist[i2] = dist[i] + 1
+                        queue[tail] = i2
+                        tail += 1
+        if limit == big:
+            return size
+        for i in range(n):
+            ptr[i] = 0
+        for r in range(n):
+            if col4row[r] >= 0 or dist[r] != 0:
+                continue
+            top = 0
+            stack[0] = r
+            while top >= 0:
+                i = stack[top]
+                j = ptr[i]
+                while j < m and not d[i, j] <= t:
+                    j += 1
+                if j == m:
+                    ptr[i] = m
+                    dist[i] = big  # dead end for this phase
+                    top -= 1
+                    continue
+                ptr[i] = j + 1
+                i2 = row4col[j]
+                if i2 < 0:
+                    if dist[i] + 1 != limit:
+                        continue
+                    cstack[top] = j
+                    for q in range(top + 1):  # augment along the stack
+                        ii = stack[q]
+                        jj = cstack[q]
+                        col4row[ii] = jj
+                        row4col[jj] = ii
+                    size += 1
+                    break
+                if dist[i2] == dist[i] + 1:
+                    cstack[top] = j
+                    top += 1
+                    stack[top] = i2
+
+
+@njit(cache=True)
+def _prune(d, t, col4row, row4col):
+    """Unmatch the pairs of a matching with ``d_ij > t`` (in place)."""
+    for i in range(col4row.size):
+        j = col4row[i]
+        if j >= 0 and not d[i, j] <= t:
+            col4row[i] = -1
+            row4col[j] = -1
+
+
+def dense_threshold(d):
+    """The bottleneck value of a dense ``(n, m)`` matrix (``n <= m``, ``+inf`` forbidden):
+    the smallest entry ``t`` whose graph ``{d <= t}`` has a full matching.
+
+    Starts at the lower bound ``max_i min_j d_ij`` (and, when square,
+    ``max_j min_i d_ij``); then halves the entries left between the largest
+    value known infeasible and the smallest known feasible (the median of a
+    strided sample of them), and bisects exactly over the last few thousand.
+    Each test is :func:`dense_hopcroft_karp`, warm-started from the larger of
+    the matching of the last feasible test (less its pairs above the tested
+    value) and the maximum matching of the last infeasible one. Returns
+    ``(t, col4row, tests)``; ``(None, None, tests)`` when even all finite
+    pairs have no full matching.
+    """
+    n, m = d.shape
+    fin = np.isfinite(d)
+    if not fin.any(axis=1).all():
+        return None, None, 0
+    rmin = np.where(fin, d, _INF).min(axis=1)
+    lb = float(rmin.max())
+    if n == m:
+        lb = max(lb, float(np.where(fin, d, _INF).min(axis=0).max()))
+    hi = float(d[fin].max())
+    tests = 0
+    good = None  # (col4row, row4col) of the smallest feasible value known
+    base = None  # maximum matching of the largest infeasible value known
+
+    def test(t):
+        nonlocal tests, good, base
+        tests += 1
+        c4r = np.full(n, -1, np.int64)
+        r4c = np.full(m, -1, np.int64)
+        if good is not None:
+            c4r[:], r4c[:] = good
+            _prune(d, t, c4r, r4c)
+        if base is not None and np.count_nonzero(base[0] >= 0) > np.count_nonzero(c4r >= 0):
+            c4r[:], r4c[:] = base
+        size = dense_hopcroft_karp(d, t, c4r, r4c)
+        if size == n:
+            good = (c4r, r4c)
+            return True
+        base = (c4r, r4c)
+        return False
+
+    if not test(hi):
+        return None, None, tests
+    if test(lb):
+        return lb, good[0], tests
+    lo = lb
+    stride = max(1, (n * m) // 65536)
+    flat = d.ravel()
+    while True:
+        inside = (d > lo) & (d < hi)
+        count = int(np.count_nonzero(inside))
+        if count == 0:
+            return hi, good[0], tests
+        if count <= 4096:
+            vals = np.unique(d[inside])
+            a, b = 0, vals.size  # t* is vals[k] for the first feasible k, or hi
+            while a < b:
+                k = (a + b) // 2
+                if test(float(vals[k])):
+                    b = k
+                    hi = float(vals[k])
+                else:
+                    a = k + 1
+            return hi, good[0], tests
+        sample = flat[::stride]
+        sample = sample[(sample > lo) & (sample < hi)]
+        t = float(np.median(sample)) if sample.size else float(d[inside].min())
+        if not lo < t < hi:
+            t = float(np.partition(d[inside], count // 2)[count // 2])
+        if test(t):
+            hi = t
+        else:
+            lo = t
+
+
+def dense_bottleneck(d, c=None, stats=None):
+    """Lexicographic bottleneck assignment of a dense matrix: the least longest trip
+    (:func:`dense_threshold`), then the least total ``c`` (default ``d``) among the
+    matchings that achieve it, solved as one dense assignment whose pairs above the
+    threshold are forbidden, by the fastest exact method for it and certified
+    (:func:`._lsap.solve_lsap`'s machinery: the auction where the optimum is not local,
+    as for clustered points). Returns ``(col4row, t, info)``."""
+    from ._lsap import _solve
+    from ._normalize import normalise
+
+    n, m = d.shape
+    info = {} if stats is None else stats
+    t, _, tests = dense_threshold(d)
+    info["exact_tests"] = tests
+    if t is None:
+        raise InfeasibleError("cost matrix is infeasible: forbidden pairs leave no full matching")
+    tb = d if c is None else c
+    cost = np.where(d <= t, tb, _INF)
+    info["exact_edges"] = int(np.count_nonzero(d <= t))
+    prob = normalise(cost, feasible=True)  # the threshold test found a full matching
+    col4row, used, cert, fallback, reason = _solve(prob, "auto", None, info, False)
+    info["tiebreak_method"] = used
+    info["tiebreak_gap_bound"] = float(cert.bound) if cert is not None else float("nan")
+    info["tiebreak_certified"] = bool(cert is not None and cert.ok)
+    info["threshold"] = t
+    return np.asarray(col4row, np.int64), t, info
 
 
 @njit(cache=True)
@@ -420,29 +615,7 @@ def bottleneck_matrix(cost, tiebreak=None):
         from ..errors import ShapeMismatchError
 
         raise ShapeMismatchError(f"tiebreak has shape {tb.shape}: expected {d.shape}")
-
-    def cand(k):
-        from ._sparse import knn_dense
-
-        z = np.zeros(max(n, m))
-        rnb, cnb = knn_dense(d, 1.0, z[:n], z[:m], 1.0, np.arange(n), min(k, m), min(k, n))
-        ri = np.repeat(np.arange(n), rnb.shape[1])[rnb.ravel() >= 0]
-        rj = rnb.ravel()[rnb.ravel() >= 0]
-        ci = cnb.ravel()[cnb.ravel() >= 0]
-        cj = np.repeat(np.arange(m), cnb.shape[1])[cnb.ravel() >= 0]
-        rows = np.concatenate([ri, ci])
-        cols = np.concatenate([rj, cj])
-        key = _dedup(rows * m + cols)
-        rows, cols = key // m, key % m
-        return rows, cols, d[rows, cols]
-
-    def exact_set(t):
-        return _pairs_le(d, t)
-
-    def costs(rows, cols, dv):
-        return dv if tb is None else tb[rows, cols]
-
-    return _solve(n, m, cand, exact_set, costs)
+    return dense_bottleneck(d, tb)
 
 
 def sorted_matching_1d(x, y):
@@ -472,7 +645,9 @@ def bottleneck_points(p, g, squared: bool):
         return np.empty(0, np.int64), 0.0, {}
     ps, gs, scale = centred_scaled(np.asarray(p, float), np.asarray(g, float))
     if n * m <= _DENSE_MAX:
-        # small: the candidates from one pass over the distance matrix beat k-d trees
+        # the distance matrix (up to 2^24 pairs, 128 MiB): dense threshold tests and the
+        # dense tie-break beat k-d-tree candidate graphs (clustered points at N = 2000:
+        # 20 s with candidate graphs and a sparse tie-break)
         d = _dist_matrix(ps, gs)
         col4row, t, info = bottleneck_matrix(d, d * d if squared else None)
         if squared:  # the tie-break on the squared distances of the same formula

@@ -3,12 +3,13 @@
 The algorithm is the one of :func:`scipy.optimize.linear_sum_assignment`
 (Crouse, "On implementing 2D rectangular assignment algorithms", IEEE TAES
 2016: Jonker-Volgenant shortest augmenting paths, Dijkstra over dense rows),
-with two differences: it evaluates the normalised costs ``b`` from the
-caller's matrix on the fly (:func:`._normalize.bval`, no copy), and it starts
-from a partial tight matching and duals (the greedy matching on the zeros of
-``b`` from the normalisation, or the duals of an auction) instead of from
-nothing. It returns the dual potentials, so every answer is certified
-(:mod:`._certify`).
+with two differences: it works on the normalised costs ``b`` (materialised
+once, :meth:`._normalize.Normalised.b`: measured twice as fast as evaluating
+them from the caller's matrix in every scan), and it starts from a partial
+tight matching and duals (the greedy matching on the zeros of ``b`` from the
+normalisation, or the duals of an auction) instead of from nothing. It
+returns the dual potentials, so every answer is certified (:mod:`._certify`,
+which reads the caller's own entries).
 
 For a rectangular problem (rows n <= columns m) the solver either starts
 cold (``v = 0``), and then the column duals stay ``v_j <= 0`` with ``v_j = 0``
@@ -25,18 +26,20 @@ import numpy as np
 from numba import njit
 
 from ._certify import ENTRY_FLOOR, decide_core, scan_certificate
-from ._normalize import _col_pass, _spread_greedy, bval, pow2_scale
+from ._normalize import _col_pass, _materialise, _spread_greedy, pow2_scale
 
-__all__ = ["dense_sap", "repair", "row_duals", "small_solve"]
+__all__ = ["dense_sap", "repair", "row_duals", "small_solve", "group_sap", "row_groups",
+           "grouped_dense", "repeated_minima", "NONLOCAL_GREEDY", "GROUP_MIN_FREE",
+           "GROUP_MIN_ROWS"]
 
 _INF = np.inf
 
 
 @njit(cache=True)
-def dense_sap(a, sp, u0, v0, sigma, u, v, col4row, row4col):
+def dense_sap(b, u, v, col4row, row4col):
     """Augment every free row along a shortest path (in place); return a failed row or -1.
 
-    ``col4row`` and ``u`` have one entry per row: ``a.shape[0]`` real rows,
+    ``col4row`` and ``u`` have one entry per row: ``b.shape[0]`` real rows,
     then (if longer, up to ``m``) dummy rows whose costs are all 0.
     Preconditions: ``b_ij - u_i - v_j >= 0`` for every pair and ``= 0`` on the
     matched pairs of ``col4row`` / ``row4col``. A row that cannot be augmented
@@ -47,7 +50,7 @@ def dense_sap(a, sp, u0, v0, sigma, u, v, col4row, row4col):
     integer costs at N = 1024, slower only on near-degenerate costs (rank 1),
     which :mod:`._lsap` sends to the auction.
     """
-    nreal, m = a.shape
+    nreal, m = b.shape
     n = col4row.size
     spc = np.empty(m)
     path = np.full(m, -1, np.int64)
@@ -69,9 +72,8 @@ def dense_sap(a, sp, u0, v0, sigma, u, v, col4row, row4col):
             ui = u[i]
             base = min_val - ui
             if i < nreal:
-                u0i = u0[i]
                 for j in range(m):
-                    r = base + bval(a[i, j], sp, u0i, v0[j], sigma) - v[j]
+                    r = base + b[i, j] - v[j]
                     if (r < spc[j]) & (not sc[j]):
                         path[j] = i
                         spc[j] = r
@@ -122,8 +124,12 @@ def dense_sap(a, sp, u0, v0, sigma, u, v, col4row, row4col):
     return -1
 
 
+#: Passes of augmenting row reduction before the shortest augmenting paths.
+ARR_PASSES = 1
+
+
 @njit(cache=True)
-def dense_arr(a, sp, u0, v0, sigma, u, v, col4row, row4col, passes):
+def dense_arr(b, u, v, col4row, row4col, passes):
     """Jonker-Volgenant augmenting row reduction on the dense normalised costs (in place).
 
     A free row takes its cheapest column (reduced cost ``b - v``), lowering
@@ -134,9 +140,11 @@ def dense_arr(a, sp, u0, v0, sigma, u, v, col4row, row4col, passes):
     matched pairs and the rectangular dual (``v_j = 0`` on free columns) are
     kept; free rows end with ``u_i = min_j b_ij - v_j``, ready for
     :func:`dense_sap`. Measured 1.5-3x faster overall on uniform and
-    duplicated-point costs, where many rows compete for few zeros.
+    duplicated-point costs, where many rows compete for few zeros; one pass
+    (:data:`ARR_PASSES`) was 5-12 % faster than two on uniform and 2-D point
+    costs at N = 256 and 1024.
     """
-    n, m = a.shape
+    n, m = b.shape
     free = np.empty(n, np.int64)
     nfree = 0
     for i in range(n):
@@ -161,9 +169,8 @@ def dense_arr(a, sp, u0, v0, sigma, u, v, col4row, row4col, passes):
             u2 = _INF
             j1 = -1
             j2 = -1
-            u0i = u0[i]
             for j in range(m):
-                h = bval(a[i, j], sp, u0i, v0[j], sigma) - v[j]
+                h = b[i, j] - v[j]
                 if h < u2:
                     if h < u1 or (h == u1 and j1 >= 0 and row4col[j1] >= 0 and row4col[j] < 0):
                         u2 = u1
@@ -189,7 +196,7 @@ def dense_arr(a, sp, u0, v0, sigma, u, v, col4row, row4col, passes):
                 col4row[i0] = -1
             row4col[j1] = i
             col4row[i] = j1
-            u[i] = bval(a[i, j1], sp, u0i, v0[j1], sigma) - v[j1]
+            u[i] = b[i, j1] - v[j1]
             if i0 >= 0:
                 if strict and steps < limit:
                     i = i0
@@ -202,19 +209,18 @@ def dense_arr(a, sp, u0, v0, sigma, u, v, col4row, row4col, passes):
     for t in range(n):
         if col4row[t] < 0:
             best = _INF
-            u0t = u0[t]
             for j in range(m):
-                best = min(best, bval(a[t, j], sp, u0t, v0[j], sigma) - v[j])
+                best = min(best, b[t, j] - v[j])
             u[t] = best if best < _INF else 0.0
 
 
 @njit(cache=True)
-def row_duals(a, sp, u0, v0, sigma, v, u):
-    """``u_i = min_j b_ij - v_j`` for every row (dummy rows past ``a.shape[0]``: ``min_j -v_j``).
+def row_duals(b, v, u):
+    """``u_i = min_j b_ij - v_j`` for every row (dummy rows past ``b.shape[0]``: ``min_j -v_j``).
 
     With any ``v`` this makes ``(u, v)`` dual feasible.
     """
-    nreal, m = a.shape
+    nreal, m = b.shape
     vmax = -_INF
     for j in range(m):
         vmax = max(vmax, v[j])
@@ -223,9 +229,8 @@ def row_duals(a, sp, u0, v0, sigma, v, u):
             u[i] = -vmax
             continue
         best = _INF
-        u0i = u0[i]
         for j in range(m):
-            best = min(best, bval(a[i, j], sp, u0i, v0[j], sigma) - v[j])
+            best = min(best, b[i, j] - v[j])
         u[i] = best
 
 
@@ -250,7 +255,7 @@ def repair(prob, col4row, v):
     from ._certify import ADD_TOL
 
     n, m = prob.shape
-    a, sp, u0, v0, sigma = prob.a, prob.sp, prob.u0, prob.v0, prob.sigma
+    b = prob.b()
     col4row = np.asarray(col4row, np.int64).copy()
     if n < m and col4row.size == n:
         used = np.zeros(m, bool)
@@ -261,13 +266,13 @@ def repair(prob, col4row, v):
         col4row = np.concatenate([col4row, pad])
     v = np.where(np.isfinite(v), v, 0.0).astype(float)
     u = np.empty(col4row.size)
-    row_duals(a, sp, u0, v0, sigma, v, u)
+    row_duals(b, v, u)
     have = np.nonzero(col4row >= 0)[0]
     cj = col4row[have]
     real = have < n
     bm = np.zeros(have.size)
     hr = have[real]
-    bm[real] = ((sp * a[hr, cj[real]] - u0[hr]) - v0[cj[real]]) * sigma
+    bm[real] = b[hr, cj[real]]
     r = bm - u[have] - v[cj]
     loose = have[r > ADD_TOL * max(prob.bmax, 1e-300)]
     col4row[loose] = -1
@@ -275,12 +280,54 @@ def repair(prob, col4row, v):
     have = np.nonzero(col4row >= 0)[0]
     row4col[col4row[have]] = have
     released = int(np.count_nonzero(loose < n))
-    bad = dense_sap(a, sp, u0, v0, sigma, u, v, col4row, row4col)
+    bad = dense_sap(b, u, v, col4row, row4col)
     if bad >= 0:  # pragma: no cover - feasibility was checked by normalise
         from ..errors import SolverError
 
         raise SolverError("no full matching (the feasibility check should have caught this)")
     return col4row, u, v, released
+
+
+#: ``auto`` takes the auction when the greedy zero matching of the normalisation matches
+#: fewer than this share of the rows (square, N >= 64): the optimum is then far from the
+#: rows' cheapest pairs (clusters of unequal size, separated sets, rank-one costs; 0-20 %
+#: matched there against 69-99 % for uniform, point, integer and duplicated costs, where
+#: shortest paths win; benchmarks/bench_assignment.py).
+NONLOCAL_GREEDY = 0.4
+#: Identical rows are looked for (and grouped) only when the greedy zero matching leaves
+#: more than this share of the rows free: with fewer, shortest paths have little to do
+#: (integer ties: 1-3 % free) and the search would cost more than it saves.
+GROUP_MIN_FREE = 1 / 8
+#: ... and only from this many rows (below, the general path's fixed cost dominates).
+GROUP_MIN_ROWS = 128
+
+
+@njit(cache=True)
+def _repeated_rows(a, sp, u0):
+    """At least an eighth of the rows share their (minimum, random projection) with another
+    row: a cheap necessary condition for identical rows (:func:`row_groups` checks)."""
+    n, m = a.shape
+    su = np.sort(u0)
+    rep = 0
+    for i in range(1, n):
+        rep += su[i] == su[i - 1]
+    if 2 * rep < n / 8:
+        return False
+    w = np.empty(m)
+    for j in range(m):
+        w[j] = ((j + 1) * 0.6180339887498949) % 1.0 + 0.5
+    h = np.empty(n)
+    for i in range(n):
+        s = 0.0
+        for j in range(m):
+            s += sp * a[i, j] * w[j]
+        h[i] = s
+    order = np.argsort(h)
+    rep = 0
+    for t in range(1, n):
+        i, k = order[t], order[t - 1]
+        rep += h[i] == h[k] and u0[i] == u0[k]
+    return 2 * rep >= n / 8
 
 
 @njit(cache=True)
@@ -307,9 +354,10 @@ def small_solve(a, sgn, transposed):
     units; status 0 solved and certified by the float64 bound, 4 solved with
     gap exactly 0 (exact row reductions, every matched reduced entry 0); 1 NaN
     or the wrong infinity; 2 a forbidden pair or an entry near overflow; 3 not
-    certified; 5 repeated row minima, perhaps identical rows (the general path
+    certified; 5 another method is faster: identical rows, or a greedy zero
+    matching under :data:`NONLOCAL_GREEDY` of the rows (the general path
     handles 1-3 and 5: feasibility check, pre-scale, exact fallbacks, grouped
-    rows, messages).
+    rows, the auction, messages).
     """
     n, m = a.shape
     col4row = np.full(n, -1, np.int64)
@@ -335,17 +383,16 @@ def small_solve(a, sgn, transposed):
     sigma = pow2_scale(spread)
     u = np.zeros(n)
     v = np.zeros(m)
-    if n >= 16 and n - matched > n / 128:
-        # repeated row minima: maybe identical rows, which the general path groups
-        su = np.sort(u0)
-        rep = 0
-        for i in range(1, n):
-            rep += su[i] == su[i - 1]
-        if 2 * rep >= n / 8:
-            return rows, col4row, 5, 0.0, 0.0, 0.0
+    if n >= 64 and n == m and matched < NONLOCAL_GREEDY * n:
+        # the optimum is not local: the general path's auction (_lsap._by_auto)
+        return rows, col4row, 5, 0.0, 0.0, 0.0
+    if n >= GROUP_MIN_ROWS and n - matched > GROUP_MIN_FREE * n and _repeated_rows(a, sgn, u0):
+        # identical rows: the general path groups them
+        return rows, col4row, 5, 0.0, 0.0, 0.0
     if matched < n:
-        dense_arr(a, sgn, u0, v0, sigma, u, v, col4row, row4col, 2)
-        dense_sap(a, sgn, u0, v0, sigma, u, v, col4row, row4col)
+        b = _materialise(a, sgn, u0, v0, sigma)
+        dense_arr(b, u, v, col4row, row4col, ARR_PASSES)
+        dense_sap(b, u, v, col4row, row4col)
     if exact and zero_total(a, sgn, u0, v0, col4row):
         # every exact reduced entry is >= 0 and these are 0: optimal, gap exactly 0
         if transposed:
@@ -364,7 +411,7 @@ def small_solve(a, sgn, transposed):
 
 # --------------------------------------------------------------------------- identical rows
 @njit(cache=True)
-def group_sap(a, sp, u0, v0, sigma, reps, cap, u, v, row4col, cnt):
+def group_sap(b, reps, cap, u, v, row4col, cnt):
     """Shortest augmenting paths for rows that come in groups of identical rows (in place).
 
     Group ``g`` stands for ``cap[g]`` identical rows (representative row
@@ -380,7 +427,7 @@ def group_sap(a, sp, u0, v0, sigma, reps, cap, u, v, row4col, cnt):
     reduced cost ``>= 0``, the held columns tight). Returns a group that could
     not be augmented (infeasible) or -1.
     """
-    m = a.shape[1]
+    m = b.shape[1]
     ng = reps.size
     spc = np.empty(m)
     path = np.full(m, -1, np.int64)
@@ -406,9 +453,8 @@ def group_sap(a, sp, u0, v0, sigma, reps, cap, u, v, row4col, cnt):
                 nsg += 1
                 i = reps[g]
                 base = min_val - u[g]
-                u0i = u0[i]
                 for j in range(m):
-                    r = base + bval(a[i, j], sp, u0i, v0[j], sigma) - v[j]
+                    r = base + b[i, j] - v[j]
                     if (r < spc[j]) & (not sc[j]):
                         path[j] = g
                         spc[j] = r
@@ -565,8 +611,7 @@ def grouped_dense(prob, groups):
     np.add.at(cnt, inverse[rows], 1)
     u = np.zeros(ng)
     v = np.zeros(m)
-    bad = group_sap(prob.a, prob.sp, prob.u0, prob.v0, prob.sigma, reps, cap, u, v, row4col,
-                    cnt)
+    bad = group_sap(prob.b(), reps, cap, u, v, row4col, cnt)
     if bad >= 0:  # pragma: no cover - feasibility was checked by normalise
         return None
     # hand the columns of each group to its rows

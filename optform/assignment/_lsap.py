@@ -33,7 +33,14 @@ from .._results import ArraySpec, ResultRecord, frozen
 from .._validation import check_bool
 from ..errors import InvalidParameterError, SizeLimitError
 from ._certify import Certificate, certify
-from ._dense import repeated_minima, row_groups, small_solve
+from ._dense import (
+    GROUP_MIN_FREE,
+    GROUP_MIN_ROWS,
+    NONLOCAL_GREEDY,
+    repeated_minima,
+    row_groups,
+    small_solve,
+)
 from ._normalize import Normalised, as_cost_matrix, normalise
 from ._sparse import exact_dense
 
@@ -54,11 +61,6 @@ SPARSE_K = 16
 #: this share of the rows free (ties: integer or constant costs, lattices), the dense
 #: solver only augments those few rows.
 AUTO_TIES_FREE = 1 / 128
-#: ``auto``: when a maximum matching of the k-nearest graph leaves more than this share
-#: of the rows free, the optimum is far from local (clusters of unequal size, separated
-#: sets, rank-one costs): the auction's prices beat candidate graphs and plain shortest
-#: paths (benchmarks/bench_assignment.py).
-AUTO_NONLOCAL = 1 / 8
 #: Pairs per row a candidate graph may grow to before the sparse method gives up
 #: (``auto`` then takes the auction, ``sparse`` the exact dense solver).
 EDGES_PER_ROW = {"auto": 128, "sparse": 512}
@@ -365,22 +367,27 @@ def _by_auto(prob: Normalised, solver, stats: dict) -> Answer:
     if zeros is not None:
         return zeros
     n, m = prob.shape
-    if n - prob.matched > n * AUTO_TIES_FREE and repeated_minima(prob.u0):
+    if n >= GROUP_MIN_ROWS and n - prob.matched > GROUP_MIN_FREE * n and \
+            repeated_minima(prob.u0):
         groups = row_groups(prob)
         if groups is not None:
             # identical rows (vehicles sharing a position): one source per group
             col4row, u, v = exact_dense(prob, groups)
             stats["row_groups"] = int(groups[0].size)
             return Answer(col4row, "dense", u, v)
+    if n == m and n >= 64 and prob.matched < NONLOCAL_GREEDY * n:
+        # the rows' cheapest pairs collide (clusters of unequal size, separated sets,
+        # rank one): the optimum is not local, and the auction's prices beat shortest paths
+        return _by_auction(prob, solver, stats)
     if n * m < AUTO_DENSE_MAX ** 2 or n - prob.matched <= n * AUTO_TIES_FREE or n < m:
         # small, tie-dominated, or rectangular (measured: the sparse method restarts cold
         # there and lost to dense shortest paths at every size)
         return _dense(prob, stats)
-    keys, short = _knn_graph(prob, SPARSE_K)
-    stats["knn_deficiency"] = short
-    if short > n * AUTO_NONLOCAL:
-        return _by_auction(prob, solver, stats)
-    return _candidates(prob, "auto", keys, stats)
+    # large and local: the k-nearest candidate graph (the greedy test above already sent
+    # non-local optima to the auction; a graph that must grow too far falls back to it)
+    from ._sparse import first_graph
+
+    return _candidates(prob, "auto", first_graph(prob, SPARSE_K), stats)
 
 
 # ------------------------------------------------------------------------- certify, fall back
@@ -543,9 +550,13 @@ def linear_sum_assignment(cost, maximize: bool = False, method: str = "auto", so
         Maximise the total instead (a bool: ``"False"``, ``0`` or ``"yes"`` are
         refused, as a string would otherwise be true).
     method : {"auto", "lp", "lsa", "auction", "sparse"}
-        ``"auto"`` (default): the fastest exact method for the matrix (dense
-        shortest augmenting paths when small; the sparse method when the
-        k-nearest graph has a full matching; the auction otherwise), certified.
+        ``"auto"`` (default): the fastest exact method for the matrix, certified:
+        identical rows (vehicles sharing a position) as one source each; the
+        auction when the rows' cheapest pairs collide (the greedy matching on
+        the zeros of the reduced costs covers under 40 % of the rows:
+        clustered vehicles, separated sets, rank-one costs); dense shortest
+        augmenting paths below 900 x 900, for ties and when rectangular; the
+        sparse method (k-nearest candidates) above.
         ``"lp"``: the paper's LP posed in cvxpy (cached per shape and thread,
         DPP parameter cost), rounded on the support of Q so the result is
         always a permutation, then certified with the LP's duals (and polished

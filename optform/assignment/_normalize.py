@@ -232,13 +232,14 @@ class Normalised:
         return _materialise(self.a, self.sp, self.u0, self.v0, 1.0)
 
 
-def normalise(cost, maximize: bool = False) -> Normalised:
+def normalise(cost, maximize: bool = False, feasible: bool = False) -> Normalised:
     """Validate like scipy and normalise (see the module docstring).
 
     Raises ShapeMismatchError (not 2-D), InvalidTypeError (not castable to
     float64), NonFiniteError ("matrix contains invalid numeric entries": NaN,
     or -inf, +inf when maximising) and InfeasibleError ("cost matrix is
-    infeasible": the finite entries admit no full matching). Empty matrices
+    infeasible": the finite entries admit no full matching; not checked when
+    the caller knows a full matching, ``feasible=True``). Empty matrices
     return a problem with ``shape[0] == 0`` or ``shape[1] == 0``.
     """
     a = as_cost_matrix(cost)
@@ -296,7 +297,7 @@ def normalise(cost, maximize: bool = False) -> Normalised:
         if fin.size == 0 or float(np.abs(fin).max()) < _BIG:
             break
         sp = sgn * 2.0 ** -8
-    if has_inf:
+    if has_inf and not feasible:
         check_full_matching(a)
     # clamped so sigma stays finite for subnormal spreads (then max b < 1/2:
     # tolerances use bmax, not 1)

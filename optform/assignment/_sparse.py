@@ -730,10 +730,19 @@ def exact_dense(prob, groups=None):
     (:func:`._dense.group_sap`); otherwise augmenting row reduction and shortest
     augmenting paths (:func:`._dense.dense_arr`, :func:`._dense.dense_sap`).
     """
-    from ._dense import dense_arr, dense_sap, grouped_dense, repeated_minima, row_groups
+    from ._dense import (
+        ARR_PASSES,
+        GROUP_MIN_FREE,
+        GROUP_MIN_ROWS,
+        dense_arr,
+        dense_sap,
+        grouped_dense,
+        repeated_minima,
+        row_groups,
+    )
 
     n, m = prob.shape
-    if groups is None and n - prob.matched > n / 128 and n >= 16 and \
+    if groups is None and n - prob.matched > GROUP_MIN_FREE * n and n >= GROUP_MIN_ROWS and \
             repeated_minima(prob.u0):
         groups = row_groups(prob)
     if groups is not None:
@@ -744,8 +753,8 @@ def exact_dense(prob, groups=None):
     v = np.zeros(m)
     col4row = prob.col4row.copy()
     row4col = prob.row4col.copy()
-    args = (prob.a, prob.sp, prob.u0, prob.v0, prob.sigma, u, v, col4row, row4col)
-    dense_arr(*args, 2)
+    args = (prob.b(), u, v, col4row, row4col)
+    dense_arr(*args, ARR_PASSES)
     bad = dense_sap(*args)
     if bad >= 0:  # pragma: no cover - feasibility was checked by normalise
         raise SolverError("no full matching (the feasibility check should have caught this)")
