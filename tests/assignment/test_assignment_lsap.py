@@ -193,3 +193,44 @@ def test_rectangular_support_rounding_counterexample():
     lp = AssignmentLP(8, 9, solver="CLARABEL")
     _, col = lp.solve(c)
     assert c[np.arange(8), col].sum() == 2.0
+
+
+@pytest.mark.parametrize("k,extra", [(2, 0), (4, 0), (4, 9), (7, 3)])
+def test_identical_rows_solved_as_groups(k, extra):
+    # vehicles sharing positions: the rows repeat; auto solves each group of identical rows
+    # as one source (optform.assignment._dense.group_sap) and reaches scipy's optimum
+    from scipy.spatial.distance import cdist
+
+    from optform.assignment import solve_lsap
+
+    rng = np.random.default_rng(k + extra)
+    n = 240
+    p = np.repeat(rng.random((n // k + 1, 2)), k, axis=0)[:n][rng.permutation(n)]
+    c = cdist(p, rng.random((n + extra, 2)))
+    res = solve_lsap(c)
+    assert res.stats.get("row_groups", 0) == np.unique(p, axis=0).shape[0]
+    assert res.certified
+    r0, c0 = scipy_lsa(c)
+    assert c[res.row_ind, res.col_ind].sum() == pytest.approx(c[r0, c0].sum(), rel=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["rank one", "separated", "clustered"])
+def test_non_local_optima_take_the_auction(kind):
+    # the greedy zero matching covers few rows: auto takes the auction (then exact repair)
+    from scipy.spatial.distance import cdist
+
+    from optform.assignment import solve_lsap
+
+    rng = np.random.default_rng(1)
+    n = 200
+    if kind == "rank one":
+        c = np.outer(rng.random(n), rng.random(n))
+    elif kind == "separated":
+        c = cdist(rng.normal(size=(n, 2)) * 0.1, rng.normal(size=(n, 2)) * 0.1 + [10, 0])
+    else:
+        p = rng.random((8, 2))[rng.integers(0, 8, n)] * 10 + rng.normal(size=(n, 2)) * 0.05
+        c = cdist(p, rng.random((n, 2)) * 10, "sqeuclidean")
+    res = solve_lsap(c)
+    assert res.method == "auction" and res.certified and not res.fallback
+    r0, c0 = scipy_lsa(c)
+    assert c[res.row_ind, res.col_ind].sum() == pytest.approx(c[r0, c0].sum(), rel=1e-12)

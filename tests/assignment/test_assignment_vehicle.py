@@ -257,10 +257,42 @@ def test_bottleneck_on_a_line_is_the_sorted_matching():
     assert res.slot_of.tolist() == np.argsort(y)[np.argsort(np.argsort(x))].tolist()
 
 
-def test_bottleneck_sparse_large_matches_matrix_path():
+@pytest.mark.parametrize("layout", ["uniform", "clustered"])
+def test_bottleneck_kd_tree_path_matches_matrix_path(monkeypatch, layout):
+    # two independent searches: k-d-tree candidate graphs and a sparse tie-break, against
+    # dense threshold tests on the distance matrix and a dense tie-break
+    import optform.assignment._bottleneck as B
+
     rng = np.random.default_rng(6)
-    p, g = rng.random((900, 2)), rng.random((950, 2))
-    a = assign(p, g, objective="bottleneck", method="sparse")  # k-d trees (900 x 950 > 512^2)
-    b = assign(p, g, objective="bottleneck", method="lsa")  # dense distance matrix
+    g = rng.random((350, 2)) * (10 if layout == "clustered" else 1)
+    if layout == "clustered":  # 8 tight clusters of vehicles, slots spread (issue 24)
+        p = rng.random((8, 2))[rng.integers(0, 8, 300)] * 10 + rng.normal(size=(300, 2)) * .05
+    else:
+        p = rng.random((300, 2))
+    b = assign(p, g, objective="bottleneck")  # dense distance matrix
+    monkeypatch.setattr(B, "_DENSE_MAX", 0)
+    a = assign(p, g, objective="bottleneck", method="sparse")  # k-d trees
     assert a.longest == pytest.approx(b.longest, abs=1e-14)
     assert a.total == pytest.approx(b.total, rel=1e-12)
+    assert a.certified and b.certified
+
+
+def test_dense_threshold_against_brute_force():
+    # the smallest entry whose graph has a full matching, with ties and forbidden pairs
+    from optform.assignment._bottleneck import dense_threshold
+
+    rng = np.random.default_rng(22)
+    for t in range(200):
+        n = int(rng.integers(1, 6))
+        m = n + int(rng.integers(0, 3))
+        d = rng.integers(0, 5, (n, m)).astype(float) if t % 2 else rng.random((n, m))
+        d[rng.random((n, m)) < 0.2] = np.inf
+        maxima = [max(d[i, q[i]] for i in range(n))
+                  for q in itertools.permutations(range(m), n)]
+        feasible = [x for x in maxima if np.isfinite(x)]
+        got, col, _ = dense_threshold(d)
+        if not feasible:
+            assert got is None
+            continue
+        assert got == min(feasible)
+        assert np.unique(col).size == n and max(d[i, col[i]] for i in range(n)) == got
