@@ -19,8 +19,9 @@ Sections (``--sections``, default all):
     ``linear_sum_assignment`` (``method="auto"``, the default: validation,
     normalisation, solve and certificate included). Each seed is timed in
     ``--repeat`` rounds (default 7), every case once per round, interleaved in
-    this process; a peer slower than 4x the fastest in the warm-up round is
-    timed in 3 rounds only (its ratio is far from deciding anything). Per
+    this process (a sample repeats a call until it lasts 0.05 s); a peer
+    slower than 4x the fastest in the warm-up round is timed in 3 rounds only
+    (its ratio is far from deciding anything). Per
     (family, N): the median over seeds of each solver's median time,
     ``auto`` = optform / fastest peer (target <= 1.0), ``seed swing`` =
     largest / smallest of optform's per-seed ratios to the fastest peer (a
@@ -226,30 +227,38 @@ def verdict(ratio):
 
 
 # --------------------------------------------------------------------------- section: matrix
-def timed_rounds(cases, repeat, reps):
-    """Interleaved rounds: every case once per round; a case slower than SLOW_FACTOR x the
-    fastest in the warm-up round runs SLOW_ROUNDS rounds only. Returns {name: [s, ...]}."""
+#: Each timed sample repeats a call until it lasts at least this long (s): on a shared
+#: machine a single call of a few ms is at the mercy of one preemption.
+SAMPLE_S = 0.05
+
+
+def timed_rounds(cases, repeat):
+    """Interleaved rounds: every case once per round (a sample repeats its call to last
+    SAMPLE_S); a case slower than SLOW_FACTOR x the fastest in the warm-up round runs
+    SLOW_ROUNDS rounds only. Returns {name: [seconds per call, ...]}."""
     warm = {}
     for name, fn in cases.items():
         t0 = time.perf_counter()
         fn()
         warm[name] = time.perf_counter() - t0
     fastest = min(warm.values())
+    reps = {name: max(1, math.ceil(SAMPLE_S / max(w, 1e-7))) for name, w in warm.items()}
     times = {name: [] for name in cases}
     for r in range(repeat):
         for name, fn in cases.items():
             if r >= SLOW_ROUNDS and name != "auto" and warm[name] > SLOW_FACTOR * fastest:
                 continue
             t0 = time.perf_counter()
-            for _ in range(reps):
+            for _ in range(reps[name]):
                 fn()
-            times[name].append((time.perf_counter() - t0) / reps)
+            times[name].append((time.perf_counter() - t0) / reps[name])
     return times
 
 
 def certificate_seconds(c):
-    """Seconds of the float64 certificate scan of auto's answer (the scan auto runs once)."""
-    from optform.assignment._certify import certify_float
+    """Seconds of the certificate of an exact dense answer with its duals, as auto runs it
+    (the exact shortcut for ties, else the float64 scan, compensated where undecided)."""
+    from optform.assignment._certify import certify
     from optform.assignment._normalize import normalise
     from optform.assignment._sparse import exact_dense
 
@@ -258,7 +267,7 @@ def certificate_seconds(c):
     ts = []
     for _ in range(5):
         t0 = time.perf_counter()
-        certify_float(prob, col4row, u, v)
+        certify(prob, col4row, u, v)
         ts.append(time.perf_counter() - t0)
     return statistics.median(ts)
 
@@ -278,7 +287,6 @@ def matrix_rows(sizes, families, seeds, repeat):
                 fallbacks += bool(res.fallback)
                 vias.add(res.method if res.verification in ("float64", "none")
                          else f"{res.method}({res.verification})")
-                reps = max(1, int(2e5 / (n * n)))
                 outs = {}
 
                 def keep(name, fn):
@@ -291,7 +299,7 @@ def matrix_rows(sizes, families, seeds, repeat):
                 cases = {name: keep(name, lambda fn=fn: fn(c)) for name, fn in peer_fns.items()}
                 cases["auto"] = keep("auto", lambda: linear_sum_assignment(c)[1])
                 with single_thread():
-                    times = timed_rounds(cases, repeat, reps)
+                    times = timed_rounds(cases, repeat)
                     certs.append(certificate_seconds(c))
                 med = {k: statistics.median(v) for k, v in times.items()}
                 for k, v in med.items():

@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit
 
 from .._results import ArraySpec, ResultRecord, frozen
-from ._normalize import normalise
+from ._normalize import ensure_row, normalise
 
 __all__ = ["AuctionResult", "auction_assignment", "exact_auction", "dense_auction"]
 
@@ -34,7 +34,7 @@ _INF = np.inf
 
 
 @njit(cache=True)
-def dense_auction(b, price, eps0, eps_final, factor, max_bids):
+def dense_auction(b, filled, src, price, eps0, eps_final, factor, max_bids):
     """eps-scaling forward auction on the normalised costs; prices updated in place.
 
     ``b`` is the ``(n, m)`` normalised matrix, ``n <= m``; rows ``n..m-1`` are
@@ -63,6 +63,7 @@ def dense_auction(b, price, eps0, eps_final, factor, max_bids):
             second = _INF
             bj = -1
             if i < n:
+                ensure_row(b, filled, src, i)
                 for j in range(m):
                     val = b[i, j] + price[j]
                     if val < second:
@@ -239,7 +240,7 @@ def auction_assignment(cost, eps: float | None = None, factor: float = 5.0) -> A
     price = np.zeros(m)
     bmax = max(prob.bmax, 1e-300)
     col, ok, bids, phases, eps_used = dense_auction(
-        prob.b(), price, max(bmax / factor, eps_b), eps_b, factor, 1 << 62)
+        *prob.lazy(), price, max(bmax / factor, eps_b), eps_b, factor, 1 << 62)
     prices = price / prob.sigma - prob.v0
     eps_cost = eps_used / prob.sigma
     return AuctionResult(
@@ -265,7 +266,7 @@ def exact_auction(prob, factor: float = 6.0, eps_rel: float = 1e-7, max_bids=Non
     price = np.zeros(m)
     bmax = max(prob.bmax, 1e-300)
     budget = 200 * m if max_bids is None else int(max_bids)
-    col, ok, bids, _, _ = dense_auction(prob.b(), price, bmax / 4.0, bmax * eps_rel, factor,
-                                        budget)
+    col, ok, bids, _, _ = dense_auction(*prob.lazy(), price, bmax / 4.0, bmax * eps_rel,
+                                        factor, budget)
     col4row, u, v, released = repair(prob, col if n < m else col[:n], -price)
     return col4row, u, v, {"bids": int(bids), "released": released, "auction_ok": bool(ok)}

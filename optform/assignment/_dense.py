@@ -3,9 +3,10 @@
 The algorithm is the one of :func:`scipy.optimize.linear_sum_assignment`
 (Crouse, "On implementing 2D rectangular assignment algorithms", IEEE TAES
 2016: Jonker-Volgenant shortest augmenting paths, Dijkstra over dense rows),
-with two differences: it works on the normalised costs ``b`` (materialised
-once, :meth:`._normalize.Normalised.b`: measured twice as fast as evaluating
-them from the caller's matrix in every scan), and it starts from a partial
+with two differences: it works on the normalised costs ``b``, each row
+computed once, when first scanned (:meth:`._normalize.Normalised.lazy`:
+measured twice as fast as evaluating them from the caller's matrix in every
+scan, and a solve that scans few rows computes few), and it starts from a partial
 tight matching and duals (the greedy matching on the zeros of ``b`` from the
 normalisation, or the duals of an auction) instead of from nothing. It
 returns the dual potentials, so every answer is certified (:mod:`._certify`,
@@ -26,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from ._certify import ENTRY_FLOOR, decide_core, scan_certificate
-from ._normalize import _col_pass, _materialise, _spread_greedy, pow2_scale
+from ._normalize import _col_pass, _spread_greedy, ensure_row, pow2_scale
 
 __all__ = ["dense_sap", "repair", "row_duals", "small_solve", "group_sap", "row_groups",
            "grouped_dense", "repeated_minima", "NONLOCAL_GREEDY", "GROUP_MIN_FREE",
@@ -36,7 +37,7 @@ _INF = np.inf
 
 
 @njit(cache=True)
-def dense_sap(b, u, v, col4row, row4col):
+def dense_sap(b, filled, src, u, v, col4row, row4col):
     """Augment every free row along a shortest path (in place); return a failed row or -1.
 
     ``col4row`` and ``u`` have one entry per row: ``b.shape[0]`` real rows,
@@ -72,6 +73,7 @@ def dense_sap(b, u, v, col4row, row4col):
             ui = u[i]
             base = min_val - ui
             if i < nreal:
+                ensure_row(b, filled, src, i)
                 for j in range(m):
                     r = base + b[i, j] - v[j]
                     if (r < spc[j]) & (not sc[j]):
@@ -129,7 +131,7 @@ ARR_PASSES = 1
 
 
 @njit(cache=True)
-def dense_arr(b, u, v, col4row, row4col, passes):
+def dense_arr(b, filled, src, u, v, col4row, row4col, passes):
     """Jonker-Volgenant augmenting row reduction on the dense normalised costs (in place).
 
     A free row takes its cheapest column (reduced cost ``b - v``), lowering
@@ -169,6 +171,7 @@ def dense_arr(b, u, v, col4row, row4col, passes):
             u2 = _INF
             j1 = -1
             j2 = -1
+            ensure_row(b, filled, src, i)
             for j in range(m):
                 h = b[i, j] - v[j]
                 if h < u2:
@@ -209,13 +212,14 @@ def dense_arr(b, u, v, col4row, row4col, passes):
     for t in range(n):
         if col4row[t] < 0:
             best = _INF
+            ensure_row(b, filled, src, t)
             for j in range(m):
                 best = min(best, b[t, j] - v[j])
             u[t] = best if best < _INF else 0.0
 
 
 @njit(cache=True)
-def row_duals(b, v, u):
+def row_duals(b, filled, src, v, u):
     """``u_i = min_j b_ij - v_j`` for every row (dummy rows past ``b.shape[0]``: ``min_j -v_j``).
 
     With any ``v`` this makes ``(u, v)`` dual feasible.
@@ -229,6 +233,7 @@ def row_duals(b, v, u):
             u[i] = -vmax
             continue
         best = _INF
+        ensure_row(b, filled, src, i)
         for j in range(m):
             best = min(best, b[i, j] - v[j])
         u[i] = best
@@ -255,7 +260,7 @@ def repair(prob, col4row, v):
     from ._certify import ADD_TOL
 
     n, m = prob.shape
-    b = prob.b()
+    b, filled, src = prob.lazy()
     col4row = np.asarray(col4row, np.int64).copy()
     if n < m and col4row.size == n:
         used = np.zeros(m, bool)
@@ -266,13 +271,13 @@ def repair(prob, col4row, v):
         col4row = np.concatenate([col4row, pad])
     v = np.where(np.isfinite(v), v, 0.0).astype(float)
     u = np.empty(col4row.size)
-    row_duals(b, v, u)
+    row_duals(b, filled, src, v, u)
     have = np.nonzero(col4row >= 0)[0]
     cj = col4row[have]
     real = have < n
     bm = np.zeros(have.size)
     hr = have[real]
-    bm[real] = b[hr, cj[real]]
+    bm[real] = ((prob.sp * prob.a[hr, cj[real]] - prob.u0[hr]) - prob.v0[cj[real]]) * prob.sigma
     r = bm - u[have] - v[cj]
     loose = have[r > ADD_TOL * max(prob.bmax, 1e-300)]
     col4row[loose] = -1
@@ -280,7 +285,7 @@ def repair(prob, col4row, v):
     have = np.nonzero(col4row >= 0)[0]
     row4col[col4row[have]] = have
     released = int(np.count_nonzero(loose < n))
-    bad = dense_sap(b, u, v, col4row, row4col)
+    bad = dense_sap(b, filled, src, u, v, col4row, row4col)
     if bad >= 0:  # pragma: no cover - feasibility was checked by normalise
         from ..errors import SolverError
 
@@ -390,9 +395,11 @@ def small_solve(a, sgn, transposed):
         # identical rows: the general path groups them
         return rows, col4row, 5, 0.0, 0.0, 0.0
     if matched < n:
-        b = _materialise(a, sgn, u0, v0, sigma)
-        dense_arr(b, u, v, col4row, row4col, ARR_PASSES)
-        dense_sap(b, u, v, col4row, row4col)
+        b = np.empty((n, m))
+        filled = np.zeros(n, np.bool_)
+        src = (a, sgn, u0, v0, sigma)
+        dense_arr(b, filled, src, u, v, col4row, row4col, ARR_PASSES)
+        dense_sap(b, filled, src, u, v, col4row, row4col)
     if exact and zero_total(a, sgn, u0, v0, col4row):
         # every exact reduced entry is >= 0 and these are 0: optimal, gap exactly 0
         if transposed:
@@ -411,7 +418,7 @@ def small_solve(a, sgn, transposed):
 
 # --------------------------------------------------------------------------- identical rows
 @njit(cache=True)
-def group_sap(b, reps, cap, u, v, row4col, cnt):
+def group_sap(b, filled, src, reps, cap, u, v, row4col, cnt):
     """Shortest augmenting paths for rows that come in groups of identical rows (in place).
 
     Group ``g`` stands for ``cap[g]`` identical rows (representative row
@@ -453,6 +460,7 @@ def group_sap(b, reps, cap, u, v, row4col, cnt):
                 nsg += 1
                 i = reps[g]
                 base = min_val - u[g]
+                ensure_row(b, filled, src, i)
                 for j in range(m):
                     r = base + b[i, j] - v[j]
                     if (r < spc[j]) & (not sc[j]):
@@ -611,7 +619,8 @@ def grouped_dense(prob, groups):
     np.add.at(cnt, inverse[rows], 1)
     u = np.zeros(ng)
     v = np.zeros(m)
-    bad = group_sap(prob.b(), reps, cap, u, v, row4col, cnt)
+    b, filled, src = prob.lazy()
+    bad = group_sap(b, filled, src, reps, cap, u, v, row4col, cnt)
     if bad >= 0:  # pragma: no cover - feasibility was checked by normalise
         return None
     # hand the columns of each group to its rows

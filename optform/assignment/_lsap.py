@@ -58,9 +58,10 @@ AUTO_SPARSE_MIN = 512
 #: Candidates per row and per column of the sparse method's first graph.
 SPARSE_K = 16
 #: ``auto``: when the greedy matching on the zeros of the reduced costs leaves at most
-#: this share of the rows free (ties: integer or constant costs, lattices), the dense
-#: solver only augments those few rows.
-AUTO_TIES_FREE = 1 / 128
+#: this share of the rows free (ties: integer or constant costs, lattices leave 1-3 %;
+#: uniform and point costs 20-30 %), the dense solver only augments those few rows (the
+#: sparse method was 4.7x slower on integer ties 0..9 at N = 1024).
+AUTO_TIES_FREE = 1 / 8
 #: Pairs per row a candidate graph may grow to before the sparse method gives up
 #: (``auto`` then takes the auction, ``sparse`` the exact dense solver).
 EDGES_PER_ROW = {"auto": 128, "sparse": 512}

@@ -46,7 +46,7 @@ from ..errors import (
 )
 
 __all__ = ["Normalised", "as_cost_matrix", "normalise", "bval", "MSG_INFEASIBLE", "MSG_INVALID",
-           "infeasible", "check_full_matching"]
+           "infeasible", "check_full_matching", "ensure_row", "fill_rows"]
 
 MSG_INVALID = "matrix contains invalid numeric entries"
 MSG_INFEASIBLE = "cost matrix is infeasible"
@@ -173,6 +173,24 @@ def _spread_greedy(a, sp, u0, v0, col4row, row4col):
     return cm.max() if m else 0.0, ninf, matched
 
 
+@njit(cache=True, inline="always")
+def ensure_row(b, filled, src, i):
+    """Compute row ``i`` of the normalised matrix into ``b`` unless ``filled[i]``."""
+    if not filled[i]:
+        a, sp, u0, v0, sigma = src
+        u0i = u0[i]
+        for j in range(b.shape[1]):
+            b[i, j] = bval(a[i, j], sp, u0i, v0[j], sigma)
+        filled[i] = True
+
+
+@njit(cache=True)
+def fill_rows(b, filled, src):
+    """Every row of the lazy buffer (:meth:`Normalised.lazy`)."""
+    for i in range(b.shape[0]):
+        ensure_row(b, filled, src, i)
+
+
 @njit(cache=True)
 def _materialise(a, sp, u0, v0, sigma):
     n, m = a.shape
@@ -218,11 +236,24 @@ class Normalised:
     __slots__ = ("a", "sp", "u0", "v0", "sigma", "spread", "transposed", "has_inf", "col4row",
                  "row4col", "matched", "shape", "_b", "bmax", "exact")
 
-    def b(self) -> np.ndarray:
-        """The normalised matrix, materialised (a new ``(n, m)`` array, cached)."""
+    def lazy(self):
+        """``(b, filled, source)``: the normalised matrix as a buffer whose rows are
+        computed on first use (:func:`ensure_row`, ``filled[i]`` says which), and the
+        arguments of :func:`bval` ``(a, sp, u0, v0, sigma)``. The buffer is allocated
+        once (untouched pages cost nothing), so a solver that scans few rows (ties: a
+        few free rows after the greedy matching) does not pay for the whole matrix: at
+        2048 x 2048 materialising it cost 30 ms, mostly page faults."""
         if self._b is None:
-            self._b = _materialise(self.a, self.sp, self.u0, self.v0, self.sigma)
-        return self._b
+            n, m = self.shape
+            self._b = (np.empty((n, m)), np.zeros(n, np.bool_))
+        b, filled = self._b
+        return b, filled, (self.a, float(self.sp), self.u0, self.v0, float(self.sigma))
+
+    def b(self) -> np.ndarray:
+        """The normalised matrix, materialised (cached; the buffer of :meth:`lazy`)."""
+        b, filled, src = self.lazy()
+        fill_rows(b, filled, src)
+        return b
 
     def reduced(self) -> np.ndarray:
         """The reduced matrix ``(sp a - u0) - v0`` without the power-of-two scale (a new

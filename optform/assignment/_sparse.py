@@ -753,7 +753,7 @@ def exact_dense(prob, groups=None):
     v = np.zeros(m)
     col4row = prob.col4row.copy()
     row4col = prob.row4col.copy()
-    args = (prob.b(), u, v, col4row, row4col)
+    args = (*prob.lazy(), u, v, col4row, row4col)
     dense_arr(*args, ARR_PASSES)
     bad = dense_sap(*args)
     if bad >= 0:  # pragma: no cover - feasibility was checked by normalise
