@@ -130,6 +130,12 @@ class AssignmentLP:
         Allowed pairs (finite cost). Default: all.
     solver : {"HIGHS", "CLARABEL"}
         cvxpy solver name.
+    ties : {"vertex", "diagonal"}
+        Which optimal assignment a tie gives: the vertex the solver ends on
+        (default: the paper's LP, which [P] Fig. 14's study shows), or the one
+        that keeps the diagonal where it is optimal (scipy's answer on a
+        constant matrix; what :func:`linear_sum_assignment` with
+        ``method="lp"`` uses). Either is optimal, proved by the same duals.
     resolve : {"auto", "cvxpy", "highspy"}
         How re-solves (second call on) run. ``"cvxpy"``: ``problem.solve`` on
         the DPP problem (no re-canonicalisation, but cvxpy rebuilds the HiGHS
@@ -169,7 +175,8 @@ class AssignmentLP:
     array([1, 0, 2])
     """
 
-    def __init__(self, n: int, m: int, mask=None, solver: str = "HIGHS", resolve: str = "auto"):
+    def __init__(self, n: int, m: int, mask=None, solver: str = "HIGHS", resolve: str = "auto",
+                 ties: str = "vertex"):
         import cvxpy as cp
 
         _check_solver(solver)
@@ -181,6 +188,9 @@ class AssignmentLP:
             )
         self.resolve = "highspy" if resolve == "auto" and solver == "HIGHS" else (
             "cvxpy" if resolve == "auto" else resolve)
+        if ties not in ("vertex", "diagonal"):
+            raise UnknownNameError(f"ties={ties!r} is not known: expected 'vertex' or 'diagonal'")
+        self.ties = ties
         if solver == "HIGHS":
             _quiet_highs_banner()
         self._highs = None
@@ -261,7 +271,8 @@ class AssignmentLP:
             q, vdual, inner, t1 = self._run_cvxpy(c)
         t2 = time.perf_counter()
         col4row = _round_on_support(self.n, self.m, self.rows, self.cols, q, c)
-        full, u, v, cert, polished, released = _certify_and_polish(prob, col4row, vdual)
+        full, u, v, cert, polished, released = _certify_and_polish(prob, col4row, vdual,
+                                                                   self.ties == "diagonal")
         t3 = time.perf_counter()
         self.last_q = q
         self.last_objective = float(c @ q)
@@ -346,16 +357,16 @@ class AssignmentLP:
         return q, vdual, inner, t1
 
 
-def _certify_and_polish(prob, col4row, vdual):
+def _certify_and_polish(prob, col4row, vdual, diagonal: bool = False):
     """Certify the rounded LP answer with the LP's column duals; repair what is not tight.
 
     ``v`` = the solver's column duals, ``u_i = min_j b_ij - v_j``: dual feasible
     for any ``v``. Pairs of ``col4row`` with a positive reduced cost are
     released and re-assigned by exact shortest augmenting paths
     (:func:`._dense.repair`, padded with dummy rows when rectangular); then,
-    among the assignments those duals prove optimal (every full matching of
-    the tight pairs), the one that keeps the diagonal where it can
-    (:func:`_prefer_diagonal`); the result is certified over all pairs.
+    with ``diagonal``, among the assignments those duals prove optimal (every
+    full matching of the tight pairs), the one that keeps the diagonal where it
+    can (:func:`_prefer_diagonal`); the result is certified over all pairs.
     Returns ``(col4row (padded), u, v, certificate, polished, released)``.
     """
     from ._certify import certify
@@ -365,7 +376,7 @@ def _certify_and_polish(prob, col4row, vdual):
     v = np.zeros(m) if vdual is None else np.asarray(vdual, float)
     full, u, v, released = repair(prob, col4row, v)
     cert = certify(prob, full, u, v)
-    if cert.ok and n == m:
+    if diagonal and cert.ok and n == m:
         tied = _prefer_diagonal(prob, full, u, v)
         if tied is not None:
             c2 = certify(prob, tied, u, v)
@@ -478,7 +489,7 @@ def lp_assignment(prob, solver: str | None = None, stats: dict | None = None):
     cache = _cache()
     lp = cache.get(key)
     if lp is None:
-        lp = AssignmentLP(n, m, mask=mask, solver=solver)
+        lp = AssignmentLP(n, m, mask=mask, solver=solver, ties="diagonal")
         cache[key] = lp
         if len(cache) > _CACHE_SIZE:
             cache.popitem(last=False)
