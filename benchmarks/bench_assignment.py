@@ -24,9 +24,9 @@ Sections (``--sections``, default all):
     (its ratio is far from deciding anything). Per
     (family, N): the median over seeds of each solver's median time,
     ``auto`` = optform / fastest peer (target <= 1.0), ``seed swing`` =
-    largest / smallest of optform's per-seed ratios to the fastest peer (a
-    dispatch that swings changes back end between seeds), the back ends
-    used, ``cert %`` = the float64 certificate scan of auto's answer as a
+    largest / smallest of optform's per-seed ratios to the fastest peer and
+    ``auto swing`` of optform's own per-seed times (a dispatch that swings
+    changes back end between seeds; target < 10), the back ends used, ``cert %`` = the float64 certificate scan of auto's answer as a
     share of auto's time, fallbacks, the largest gap to scipy's total
     (relative) and a verdict.
 ``memory``
@@ -325,6 +325,7 @@ def matrix_rows(sizes, families, seeds, repeat):
             row["auto"] = ratio
             row["auto s"] = med["auto"]
             row["seed swing"] = max(ratios) / min(ratios) if ratios else float("nan")
+            row["auto swing"] = max(per["auto"]) / min(per["auto"])
             row["via"] = "/".join(sorted(vias))
             row["cert %"] = 100.0 * statistics.median(certs) / med["auto"]
             row["fallbacks"] = f"{fallbacks}/{len(seeds)}"

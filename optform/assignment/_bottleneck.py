@@ -1,25 +1,33 @@
 """Bottleneck assignment: minimise the longest trip, then the total among those.
 
-Threshold search: the smallest cost value ``t`` such that the pairs with
-``d_ij <= t`` still admit a full matching (Hopcroft-Karp,
-``scipy.sparse.csgraph.maximum_bipartite_matching``), found by bisection over
-the sorted distinct values of a candidate edge set; then, among the
-matchings whose longest trip is ``t``, the cheapest in total (lexicographic
-bottleneck / sum, exact shortest augmenting paths on the graph ``d <= t``), so
-the answer is well defined when many matchings share the bottleneck.
+Two exact searches for the bottleneck value ``t*`` (the smallest ``t`` such
+that the pairs with ``d_ij <= t`` still admit a full matching), chosen by
+where the optimum lies; then, among the matchings whose longest trip is
+``t*``, the cheapest in total (lexicographic bottleneck / sum), so the answer
+is well defined when many matchings share the bottleneck.
 
-The candidate set is small and exact:
+On a matrix (:func:`bottleneck_assignment`), and for points whose optimum is
+not local: minimax augmenting paths on the dense matrix (:func:`dense_threshold`,
+Derigs & Zimmermann 1978), then the tie-break as one dense assignment with
+the pairs above ``t*`` forbidden, by the fastest exact method for it
+(:mod:`._lsap`: the auction for clustered or separated points), certified.
+
+For points whose optimum is local (a maximum matching of the k-nearest graph
+leaves at most an eighth of the rows free), candidate graphs without a
+matrix:
 
 1. the k-nearest graph (each row's and each column's ``k`` smallest ``d``,
-   from k-d trees when the costs come from points) gives, by the same
-   threshold search, a bottleneck value ``t_k >= t*`` (a full matching of a
-   subgraph is a full matching);
-2. *all* pairs with ``d_ij <= t_k`` (one pass over a matrix, or a k-d tree
-   range query) then contain every pair a bottleneck-optimal matching can
-   use, and the search on them is exact.
+   from k-d trees) gives, by bisection over its sorted distinct values with
+   a bipartite matching per test (Hopcroft-Karp, warm-started), a
+   bottleneck value ``t_k >= t*`` (a full matching of a subgraph is a full
+   matching);
+2. *all* pairs with ``d_ij <= t_k`` (a k-d tree range query) then contain
+   every pair a bottleneck-optimal matching can use, and the same search on
+   them is exact; the tie-break runs on the graph ``d <= t*`` (an auction's
+   prices, then exact shortest augmenting paths).
 
 Lower bound: every row (and, when square, every column) needs one of its
-pairs, so ``t* >= max_i min_j d_ij``; the search starts there. Points on a
+pairs, so ``t* >= max_i min_j d_ij``; the searches start there. Points on a
 line (d = 1, as many slots as vehicles) need no search: the sorted matching
 is optimal for the bottleneck and for every convex sum (Euclidean, squared).
 """
@@ -37,8 +45,12 @@ __all__ = ["bottleneck_assignment", "bottleneck_points", "sorted_matching_1d"]
 
 _INF = np.inf
 _K = 16
-#: Up to this many pairs ``bottleneck_points`` works on the distance matrix (128 MiB).
+#: Below this many pairs ``bottleneck_points`` works on the distance matrix directly.
+_SMALL = 512 * 512
+#: Up to this many pairs (128 MiB) it does so when the optimum is not local: a maximum
+#: matching of the k-nearest graph leaves more than ``_NONLOCAL`` of the rows free.
 _DENSE_MAX = 1 << 24
+_NONLOCAL = 1 / 8
 
 
 @njit(cache=True)
@@ -138,171 +150,111 @@ def hopcroft_karp(n, m, indptr, indices, col4row, row4col):
                     stack[top] = i2
 
 
-@njit(cache=True)
-def dense_hopcroft_karp(d, t, col4row, row4col):
-    """:func:`hopcroft_karp` on the graph ``{(i, j): d_ij <= t}`` of a dense ``(n, m)`` matrix,
-    read in place (no edge list is built); starts from the (valid) matching given."""
-    n, m = d.shape
-    big = n + 1
-    dist = np.empty(n, np.int64)
-    queue = np.empty(n, np.int64)
-    ptr = np.empty(n, np.int64)
-    stack = np.empty(n, np.int64)
-    cstack = np.empty(n, np.int64)
-    size = 0
-    for i in range(n):
-        if col4row[i] >= 0:
-            size += 1
-    while True:
-        head = 0
-        tail = 0
-        for i in range(n):
-            if col4row[i] < 0:
-                dist[i] = 0
-                queue[tail] = i
-                tail += 1
-            else:
-                dist[i] = big
-        limit = big
-        while head < tail:
-            i = queue[head]
-            head += 1
-            if dist[i] >= limit:
-                continue
-            for j in range(m):
-                if d[i, j] <= t:
-                    i2 = row4col[j]
-                    if i2 < 0:
-                        if limit == big:
-                            limit = dist[i] + 1
-                    elif dist[i2] == big:
-                        dist[i2] = dist[i] + 1
-                        queue[tail] = i2
-                        tail += 1
-        if limit == big:
-            return size
-        for i in range(n):
-            ptr[i] = 0
-        for r in range(n):
-            if col4row[r] >= 0 or dist[r] != 0:
-                continue
-            top = 0
-            stack[0] = r
-            while top >= 0:
-                i = stack[top]
-                j = ptr[i]
-                while j < m and not d[i, j] <= t:
-                    j += 1
-                if j == m:
-                    ptr[i] = m
-                    dist[i] = big  # dead end for this phase
-                    top -= 1
-                    continue
-                ptr[i] = j + 1
-                i2 = row4col[j]
-                if i2 < 0:
-                    if dist[i] + 1 != limit:
-                        continue
-                    cstack[top] = j
-                    for q in range(top + 1):  # augment along the stack
-                        ii = stack[q]
-                        jj = cstack[q]
-                        col4row[ii] = jj
-                        row4col[jj] = ii
-                    size += 1
-                    break
-                if dist[i2] == dist[i] + 1:
-                    cstack[top] = j
-                    top += 1
-                    stack[top] = i2
-
-
-@njit(cache=True)
-def _prune(d, t, col4row, row4col):
-    """Unmatch the pairs of a matching with ``d_ij > t`` (in place)."""
-    for i in range(col4row.size):
-        j = col4row[i]
-        if j >= 0 and not d[i, j] <= t:
-            col4row[i] = -1
-            row4col[j] = -1
-
-
 def dense_threshold(d):
     """The bottleneck value of a dense ``(n, m)`` matrix (``n <= m``, ``+inf`` forbidden):
-    the smallest entry ``t`` whose graph ``{d <= t}`` has a full matching.
+    the least ``t`` such that the pairs ``d <= t`` hold a full matching.
 
-    Starts at the lower bound ``max_i min_j d_ij`` (and, when square,
-    ``max_j min_i d_ij``); then halves the entries left between the largest
-    value known infeasible and the smallest known feasible (the median of a
-    strided sample of them), and bisects exactly over the last few thousand.
-    Each test is :func:`dense_hopcroft_karp`, warm-started from the larger of
-    the matching of the last feasible test (less its pairs above the tested
-    value) and the maximum matching of the last infeasible one. Returns
-    ``(t, col4row, tests)``; ``(None, None, tests)`` when even all finite
-    pairs have no full matching.
+    Minimax augmenting paths (Derigs & Zimmermann, "An augmenting path method
+    for solving linear bottleneck assignment problems", Computing 1978): rows
+    first take their cheapest column while it is free (a matching whose
+    longest pair is least for its rows); then each free row is matched along
+    the augmenting path whose longest new pair is least, found by Dijkstra's
+    method with ``max`` in place of ``+`` (pairs below the current value ``B``
+    count as ``B``), and ``B`` rises to that path's value. If ``M`` is a
+    least-bottleneck matching of its rows, the augmented one is least for its
+    rows too (any matching of them, against ``M``, holds an augmenting path
+    from the new row whose new pairs are its own), so the last ``B`` is the
+    optimum. Starting ``B`` at the lower bound ``max_i min_j d_ij`` (and, when
+    square, ``max_j min_i d_ij``) changes nothing and saves searching below
+    it. About one dense shortest-path solve: 2-8x faster than bisection over
+    the entries with a bipartite matching per test (measured at N = 2000).
+    Returns ``(t, col4row, pops)``; ``(None, None, pops)`` when no full
+    matching avoids the forbidden pairs.
     """
     n, m = d.shape
     fin = np.isfinite(d)
     if not fin.any(axis=1).all():
         return None, None, 0
-    rmin = np.where(fin, d, _INF).min(axis=1)
-    lb = float(rmin.max())
+    lb = float(np.where(fin, d, _INF).min(axis=1).max())
     if n == m:
         lb = max(lb, float(np.where(fin, d, _INF).min(axis=0).max()))
-    hi = float(d[fin].max())
-    tests = 0
-    good = None  # (col4row, row4col) of the smallest feasible value known
-    base = None  # maximum matching of the largest infeasible value known
+    col4row, t, pops = minimax_sap(d, lb)
+    if t < 0:
+        return None, None, pops
+    return float(t), col4row, pops
 
-    def test(t):
-        nonlocal tests, good, base
-        tests += 1
-        c4r = np.full(n, -1, np.int64)
-        r4c = np.full(m, -1, np.int64)
-        if good is not None:
-            c4r[:], r4c[:] = good
-            _prune(d, t, c4r, r4c)
-        if base is not None and np.count_nonzero(base[0] >= 0) > np.count_nonzero(c4r >= 0):
-            c4r[:], r4c[:] = base
-        size = dense_hopcroft_karp(d, t, c4r, r4c)
-        if size == n:
-            good = (c4r, r4c)
-            return True
-        base = (c4r, r4c)
-        return False
 
-    if not test(hi):
-        return None, None, tests
-    if test(lb):
-        return lb, good[0], tests
-    lo = lb
-    stride = max(1, (n * m) // 65536)
-    flat = d.ravel()
-    while True:
-        inside = (d > lo) & (d < hi)
-        count = int(np.count_nonzero(inside))
-        if count == 0:
-            return hi, good[0], tests
-        if count <= 4096:
-            vals = np.unique(d[inside])
-            a, b = 0, vals.size  # t* is vals[k] for the first feasible k, or hi
-            while a < b:
-                k = (a + b) // 2
-                if test(float(vals[k])):
-                    b = k
-                    hi = float(vals[k])
-                else:
-                    a = k + 1
-            return hi, good[0], tests
-        sample = flat[::stride]
-        sample = sample[(sample > lo) & (sample < hi)]
-        t = float(np.median(sample)) if sample.size else float(d[inside].min())
-        if not lo < t < hi:
-            t = float(np.partition(d[inside], count // 2)[count // 2])
-        if test(t):
-            hi = t
-        else:
-            lo = t
+@njit(cache=True)
+def minimax_sap(d, lb):
+    """The kernel of :func:`dense_threshold`: ``(col4row, t, pops)``, ``t = -1`` when a row
+    cannot be matched."""
+    n, m = d.shape
+    col4row = np.full(n, -1, np.int64)
+    row4col = np.full(m, -1, np.int64)
+    for i in range(n):
+        best = _INF
+        bj = -1
+        for j in range(m):
+            if d[i, j] < best:
+                best = d[i, j]
+                bj = j
+        if bj >= 0 and row4col[bj] < 0:
+            col4row[i] = bj
+            row4col[bj] = i
+    b = lb
+    lab = np.empty(m)
+    path = np.full(m, -1, np.int64)
+    sc = np.zeros(m, np.bool_)
+    scl = np.empty(m, np.int64)
+    pops = 0
+    for cur in range(n):
+        if col4row[cur] >= 0:
+            continue
+        lab[:] = _INF
+        nsc = 0
+        i = cur
+        cl = b
+        sink = -1
+        while sink < 0:
+            for j in range(m):  # relax: the path's longest pair through row i
+                x = d[i, j]
+                c = cl if x < cl else x
+                if c < lab[j] and not sc[j]:
+                    lab[j] = c
+                    path[j] = i
+            lowest = _INF
+            jj = -1
+            for j in range(m):  # the least label not yet scanned; ties to a free column
+                s = lab[j]
+                if not sc[j] and (s < lowest or (s == lowest and row4col[j] < 0
+                                                  and row4col[jj] >= 0)):
+                    lowest = s
+                    jj = j
+            if jj < 0 or lowest == _INF:
+                return col4row, -1.0, pops
+            pops += 1
+            sc[jj] = True
+            scl[nsc] = jj
+            nsc += 1
+            if row4col[jj] < 0:
+                sink = jj
+            else:
+                i = row4col[jj]
+                cl = lowest
+        if lab[sink] > b:
+            b = lab[sink]
+        for t in range(nsc):
+            sc[scl[t]] = False
+        j = sink
+        while True:
+            i = path[j]
+            row4col[j] = i
+            nxt = col4row[i]
+            col4row[i] = j
+            j = nxt
+            if i == cur:
+                break
+    return col4row, b, pops
 
 
 def dense_bottleneck(d, c=None, stats=None):
@@ -317,8 +269,8 @@ def dense_bottleneck(d, c=None, stats=None):
 
     n, m = d.shape
     info = {} if stats is None else stats
-    t, _, tests = dense_threshold(d)
-    info["exact_tests"] = tests
+    t, _, pops = dense_threshold(d)
+    info["minimax_pops"] = pops
     if t is None:
         raise InfeasibleError("cost matrix is infeasible: forbidden pairs leave no full matching")
     tb = d if c is None else c
@@ -331,6 +283,19 @@ def dense_bottleneck(d, c=None, stats=None):
     info["tiebreak_certified"] = bool(cert is not None and cert.ok)
     info["threshold"] = t
     return np.asarray(col4row, np.int64), t, info
+
+
+@njit(cache=True)
+def data_at(indptr, cols, data, col4row):
+    """The value of each row's edge to ``col4row[i]`` in a CSR graph (inf if absent)."""
+    n = col4row.size
+    out = np.full(n, np.inf)
+    for i in range(n):
+        for p in range(indptr[i], indptr[i + 1]):
+            if cols[p] == col4row[i]:
+                out[i] = data[p]
+                break
+    return out
 
 
 @njit(cache=True)
@@ -466,7 +431,13 @@ def _tiebreak(n, m, rows, cols, c):
     :mod:`._certify`. Returns ``(col4row, certificate)`` (cost units).
     """
     from ._certify import FLOAT_UNIT, decide, floor_weight, rectangular_terms
-    from ._sparse import _augmenting_row_reduction, _row_reduce, sap_sparse
+    from ._sparse import (
+        _augmenting_row_reduction,
+        _row_min,
+        _row_reduce,
+        _sparse_auction,
+        sap_sparse,
+    )
 
     order = np.lexsort((cols, rows))  # the edges are distinct pairs: CSR order
     r2, c2, cc = rows[order], cols[order], np.asarray(c, float)[order]
@@ -488,7 +459,24 @@ def _tiebreak(n, m, rows, cols, c):
     v = np.zeros(m)
     col4row = np.full(n, -1, np.int64)
     row4col = np.full(m, -1, np.int64)
-    _row_reduce(n, indptr, c2, data, u, v, col4row, row4col)
+    if n == m and n > 64:
+        # the bottleneck graph forces long augmenting paths: an epsilon-scaling auction's
+        # prices first (measured 3-6x faster at N = 2000 than shortest paths from row
+        # reduction), then the exact phase repairs what is not tight
+        span = float(data.max() - data.min()) if data.size else 0.0
+        price = np.zeros(m)
+        col, ok = _sparse_auction(n, m, indptr, c2, data, price, max(span, 1e-300) / 4.0,
+                                  max(span, 1e-300) * 4.0 ** -6, 4.0, 16 * n * 7)
+        if ok:
+            v[:] = -price
+            _row_min(n, indptr, c2, data, v, u)
+            hold = data_at(indptr, c2, data, col) - u - v[col] <= 2.0 ** -48
+            col4row[hold] = col[hold]
+            row4col[col[hold]] = np.nonzero(hold)[0]
+        else:
+            v[:] = 0.0
+    if not (col4row >= 0).any():
+        _row_reduce(n, indptr, c2, data, u, v, col4row, row4col)
     _augmenting_row_reduction(n, indptr, c2, data, u, v, col4row, row4col, 2)
     stuck = np.zeros(n, np.bool_)
     if sap_sparse(n, m, indptr, c2, data, u, v, col4row, row4col, stuck):  # pragma: no cover
@@ -548,28 +536,6 @@ def _solve(n, m, cand, exact_set, tiebreak_costs):
     info["tiebreak_certified"] = cert.ok
     info["threshold"] = t
     return col4row, t, info
-
-
-@njit(cache=True)
-def _pairs_le(d, t):
-    n, m = d.shape
-    cnt = 0
-    for i in range(n):
-        for j in range(m):
-            cnt += d[i, j] <= t
-    rows = np.empty(cnt, np.int64)
-    cols = np.empty(cnt, np.int64)
-    vals = np.empty(cnt)
-    k = 0
-    for i in range(n):
-        for j in range(m):
-            x = d[i, j]
-            if x <= t:
-                rows[k] = i
-                cols[k] = j
-                vals[k] = x
-                k += 1
-    return rows, cols, vals
 
 
 def bottleneck_assignment(cost, tiebreak=None):
@@ -644,16 +610,18 @@ def bottleneck_points(p, g, squared: bool):
     if n == 0:
         return np.empty(0, np.int64), 0.0, {}
     ps, gs, scale = centred_scaled(np.asarray(p, float), np.asarray(g, float))
-    if n * m <= _DENSE_MAX:
-        # the distance matrix (up to 2^24 pairs, 128 MiB): dense threshold tests and the
-        # dense tie-break beat k-d-tree candidate graphs (clustered points at N = 2000:
-        # 20 s with candidate graphs and a sparse tie-break)
+
+    def dense():
         d = _dist_matrix(ps, gs)
         col4row, t, info = bottleneck_matrix(d, d * d if squared else None)
         if squared:  # the tie-break on the squared distances of the same formula
             info["tiebreak"] = "squared"
         info["threshold"] = t / scale
+        info["path"] = "distance matrix"
         return col4row, t / scale, info
+
+    if n * m <= _SMALL:
+        return dense()
     tp, tg = cKDTree(ps), cKDTree(gs)
 
     def dist(rows, cols):
@@ -686,6 +654,17 @@ def bottleneck_points(p, g, squared: bool):
     def costs(rows, cols, dv):
         return edge_cost_points(ps, gs, True, rows, cols) if squared else dv
 
+    if n * m <= _DENSE_MAX:
+        # the k-nearest graph decides: a full matching, or nearly, and the optimum is local
+        # (candidate graphs, a sparse tie-break); else (clusters of unequal size,
+        # separated sets) the distance matrix, minimax paths and a dense tie-break (the
+        # candidate graphs had to grow to 1024 per row there: 20 s at N = 2000)
+        from ._sparse import deficiency
+
+        rows, cols, _ = cand(_K)
+        if deficiency(n, m, rows * m + cols) > n * _NONLOCAL:
+            return dense()
     col4row, t, info = _solve(n, m, cand, exact_set, costs)
     info["threshold"] = t / scale
+    info["path"] = "k-d trees"
     return col4row, t / scale, info

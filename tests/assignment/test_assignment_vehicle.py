@@ -290,7 +290,7 @@ def test_dense_threshold_against_brute_force():
         maxima = [max(d[i, q[i]] for i in range(n))
                   for q in itertools.permutations(range(m), n)]
         feasible = [x for x in maxima if np.isfinite(x)]
-        got, col, _ = dense_threshold(d)
+        got, col, _ = dense_threshold(d)  # minimax augmenting paths
         if not feasible:
             assert got is None
             continue
