@@ -221,6 +221,9 @@ def memory_estimate(shape, dtype, contiguous: bool, method: str, has_inf: bool =
         out["a float64 C-contiguous copy of the costs"] = 8.0 * pairs
     if method == "lsa":
         out["the reduced matrix scipy solves"] = 8.0 * pairs
+    else:
+        out["the normalised costs the dense solvers scan (rows computed on first use)"] = \
+            8.0 * pairs
     if method == "lp":
         out[f"the LP ({n * m} variables, {LP_BYTES_PER_PAIR} bytes each)"] = \
             LP_BYTES_PER_PAIR * pairs
