@@ -26,7 +26,8 @@ Sections (``--sections``, default all):
     ``auto`` = optform / fastest peer (target <= 1.0), ``seed swing`` =
     largest / smallest of optform's per-seed ratios to the fastest peer and
     ``auto swing`` of optform's own per-seed times (a dispatch that swings
-    changes back end between seeds; target < 10), the back ends used, ``cert %`` = the float64 certificate scan of auto's answer as a
+    changes back end between seeds; target < 10), the back ends used,
+    ``cert %`` = the certificate of an exact answer (as auto runs it) as a
     share of auto's time, fallbacks, the largest gap to scipy's total
     (relative) and a verdict.
 ``memory``

@@ -22,8 +22,13 @@ total ``P`` of ``c`` exceeds the optimum by at most
 
 (the two ``v`` sums only when rectangular). A row whose own pair is cheaper
 than every other pair of the row by more than the rounding adds nothing. The
-duals need not be feasible: every pair of every row is scanned, so a dual
-violation anywhere shows up in ``G``.
+same holds with rows and columns exchanged: for a square problem
+``G = sum_j max(0, R_{c^-1(j), j} - min_{i != c^-1(j)} R_ij)``, and when
+rectangular ``sum_{j matched} (v_j + R_{c^-1(j), j}) - sum_j min(0, v_j +
+min_i R_ij)``; the float64 kernel uses this column form (its minima are
+elementwise, so the scan vectorises), the compensated one the row form. The
+duals need not be feasible: every pair is scanned, so a dual violation
+anywhere shows up in ``G``.
 
 Rigour
 ------

@@ -131,6 +131,47 @@ ARR_PASSES = 1
 
 
 @njit(cache=True)
+def reduction_transfer(b, filled, src, u, v, col4row):
+    """Jonker-Volgenant reduction transfer (in place): each matched row's slack to its
+    second cheapest column moves to its column's potential (``v_j -= min_{k != j}
+    (b_ik - v_k)``, ``u_i`` takes it), keeping every reduced cost ``>= 0`` and the pair
+    tight, so the augmenting row reduction that follows displaces rows more cheaply
+    (measured 3-8 % faster on uniform and point costs at N = 256)."""
+    n, m = b.shape
+    for i in range(n):
+        j1 = col4row[i]
+        if j1 < 0:
+            continue
+        ensure_row(b, filled, src, i)
+        mn = min(_row_min(b, v, i, 0, j1), _row_min(b, v, i, j1 + 1, m))
+        if mn < _INF:
+            v[j1] -= mn
+            u[i] = b[i, j1] - v[j1]
+
+
+@njit(cache=True, inline="always")
+def _row_min(b, v, i, lo, hi):
+    """``min_{lo <= j < hi} b_ij - v_j`` with eight running minima (a single one makes a
+    dependency chain the compiler does not vectorise: 3-4x slower)."""
+    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = _INF
+    j = lo
+    while j + 8 <= hi:
+        s0 = min(s0, b[i, j] - v[j])
+        s1 = min(s1, b[i, j + 1] - v[j + 1])
+        s2 = min(s2, b[i, j + 2] - v[j + 2])
+        s3 = min(s3, b[i, j + 3] - v[j + 3])
+        s4 = min(s4, b[i, j + 4] - v[j + 4])
+        s5 = min(s5, b[i, j + 5] - v[j + 5])
+        s6 = min(s6, b[i, j + 6] - v[j + 6])
+        s7 = min(s7, b[i, j + 7] - v[j + 7])
+        j += 8
+    while j < hi:
+        s0 = min(s0, b[i, j] - v[j])
+        j += 1
+    return min(min(min(s0, s1), min(s2, s3)), min(min(s4, s5), min(s6, s7)))
+
+
+@njit(cache=True)
 def dense_arr(b, filled, src, u, v, col4row, row4col, passes):
     """Jonker-Volgenant augmenting row reduction on the dense normalised costs (in place).
 
@@ -160,7 +201,7 @@ def dense_arr(b, filled, src, u, v, col4row, row4col, passes):
         prev = nfree
         nfree = 0
         steps = 0
-        limit = 4 * n + 16
+        limit = 2 * n + 16  # steps per pass (4n + 16 was 5-10 % slower)
         i = -1
         while k < prev or i >= 0:
             if i < 0:
@@ -308,34 +349,6 @@ GROUP_MIN_ROWS = 128
 
 
 @njit(cache=True)
-def _repeated_rows(a, sp, u0):
-    """At least an eighth of the rows share their (minimum, random projection) with another
-    row: a cheap necessary condition for identical rows (:func:`row_groups` checks)."""
-    n, m = a.shape
-    su = np.sort(u0)
-    rep = 0
-    for i in range(1, n):
-        rep += su[i] == su[i - 1]
-    if 2 * rep < n / 8:
-        return False
-    w = np.empty(m)
-    for j in range(m):
-        w[j] = ((j + 1) * 0.6180339887498949) % 1.0 + 0.5
-    h = np.empty(n)
-    for i in range(n):
-        s = 0.0
-        for j in range(m):
-            s += sp * a[i, j] * w[j]
-        h[i] = s
-    order = np.argsort(h)
-    rep = 0
-    for t in range(1, n):
-        i, k = order[t], order[t - 1]
-        rep += h[i] == h[k] and u0[i] == u0[k]
-    return 2 * rep >= n / 8
-
-
-@njit(cache=True)
 def zero_total(a, sp, u0, v0, col4row):
     """Every matched reduced entry ``(sp a - u0) - v0`` is exactly 0 (real rows)."""
     for i in range(a.shape[0]):
@@ -359,10 +372,11 @@ def small_solve(a, sgn, transposed):
     units; status 0 solved and certified by the float64 bound, 4 solved with
     gap exactly 0 (exact row reductions, every matched reduced entry 0); 1 NaN
     or the wrong infinity; 2 a forbidden pair or an entry near overflow; 3 not
-    certified; 5 another method is faster: identical rows, or a greedy zero
-    matching under :data:`NONLOCAL_GREEDY` of the rows (the general path
-    handles 1-3 and 5: feasibility check, pre-scale, exact fallbacks, grouped
-    rows, the auction, messages).
+    certified; 5 the auction is faster (a greedy zero matching under
+    :data:`NONLOCAL_GREEDY` of the rows). The general path handles 1-3 and 5:
+    feasibility check, pre-scale, exact fallbacks, the auction, messages.
+    Identical rows are solved here, as groups (:func:`find_groups`,
+    :func:`solve_groups`).
     """
     n, m = a.shape
     col4row = np.full(n, -1, np.int64)
@@ -391,15 +405,23 @@ def small_solve(a, sgn, transposed):
     if n >= 64 and n == m and matched < NONLOCAL_GREEDY * n:
         # the optimum is not local: the general path's auction (_lsap._by_auto)
         return rows, col4row, 5, 0.0, 0.0, 0.0
-    if n >= GROUP_MIN_ROWS and n - matched > GROUP_MIN_FREE * n and _repeated_rows(a, sgn, u0):
-        # identical rows: the general path groups them
-        return rows, col4row, 5, 0.0, 0.0, 0.0
     if matched < n:
         b = np.empty((n, m))
         filled = np.zeros(n, np.bool_)
         src = (a, sgn, u0, v0, sigma)
-        dense_arr(b, filled, src, u, v, col4row, row4col, ARR_PASSES)
-        dense_sap(b, filled, src, u, v, col4row, row4col)
+        grouped = False
+        if n >= GROUP_MIN_ROWS and n - matched > GROUP_MIN_FREE * n:
+            reps, inverse = find_groups(a, sgn, u0, GROUP_MIN_FREE)
+            if reps.size:  # identical rows: one source per group
+                col4row, u, v, bad = solve_groups(b, filled, src, reps, inverse, col4row, m)
+                if bad >= 0:
+                    return rows, col4row, 3, 0.0, 0.0, 0.0
+                grouped = True
+        if not grouped:
+            if n - matched > GROUP_MIN_FREE * n:
+                reduction_transfer(b, filled, src, u, v, col4row)
+            dense_arr(b, filled, src, u, v, col4row, row4col, ARR_PASSES)
+            dense_sap(b, filled, src, u, v, col4row, row4col)
     if exact and zero_total(a, sgn, u0, v0, col4row):
         # every exact reduced entry is >= 0 and these are 0: optimal, gap exactly 0
         if transposed:
@@ -429,10 +451,11 @@ def group_sap(b, filled, src, reps, cap, u, v, row4col, cnt):
     repeated four times (vehicles sharing positions) about a quarter of the
     row scans of :func:`dense_sap`. Scanning group ``g`` relaxes every column
     not yet scanned, its own included (another of its identical rows can take
-    it at reduced cost 0); the augmenting path leaves each group through the
-    column it was entered by. Preconditions as for :func:`dense_sap` (every
-    reduced cost ``>= 0``, the held columns tight). Returns a group that could
-    not be augmented (infeasible) or -1.
+    it at reduced cost 0: its own columns are tight, at the current minimum,
+    so they are scanned at once); the augmenting path leaves each group
+    through the column it was entered by. Preconditions as for
+    :func:`dense_sap` (every reduced cost ``>= 0``, the held columns tight).
+    Returns a group that could not be augmented (infeasible) or -1.
     """
     m = b.shape[1]
     ng = reps.size
@@ -444,6 +467,20 @@ def group_sap(b, filled, src, reps, cap, u, v, row4col, cnt):
     entry = np.full(ng, -1, np.int64)
     sgl = np.empty(ng, np.int64)
     scl = np.empty(m, np.int64)
+    # the columns each group holds: slots[start[g] : start[g] + cnt[g]], pos[j] its slot
+    start = np.zeros(ng + 1, np.int64)
+    for g in range(ng):
+        start[g + 1] = start[g] + cap[g]
+    slots = np.full(start[ng], -1, np.int64)
+    pos = np.full(m, -1, np.int64)
+    fill = np.zeros(ng, np.int64)
+    for j in range(m):
+        g = row4col[j]
+        if g >= 0:
+            k = start[g] + fill[g]
+            slots[k] = j
+            pos[j] = k
+            fill[g] += 1
     for cur in range(ng):
         while cnt[cur] < cap[cur]:
             spc[:] = _INF
@@ -466,15 +503,13 @@ def group_sap(b, filled, src, reps, cap, u, v, row4col, cnt):
                     if (r < spc[j]) & (not sc[j]):
                         path[j] = g
                         spc[j] = r
-                if cap[g] > 1:
-                    # the group's own columns are tight: at distance min_val, the minimum,
-                    # so they are scanned now (ties: any order is a valid Dijkstra order)
-                    for j in range(m):
-                        if row4col[j] == g and not sc[j]:
-                            spc[j] = min_val
-                            sc[j] = True
-                            scl[nsc] = j
-                            nsc += 1
+                for k in range(start[g], start[g] + cnt[g]):
+                    j = slots[k]
+                    if not sc[j]:
+                        spc[j] = min_val
+                        sc[j] = True
+                        scl[nsc] = j
+                        nsc += 1
                 while True:
                     lowest = _INF
                     jj = -1
@@ -515,82 +550,66 @@ def group_sap(b, filled, src, reps, cap, u, v, row4col, cnt):
                 g = path[j]
                 row4col[j] = g
                 if g == cur:
+                    k = start[g] + cnt[g]
+                    slots[k] = j
+                    pos[j] = k
                     cnt[cur] += 1
                     break
-                j = entry[g]
+                e = entry[g]
+                k = pos[e]  # g gives up the column it was entered by and takes j in its slot
+                slots[k] = j
+                pos[j] = k
+                pos[e] = -1
+                j = e
     return -1
 
 
-def row_groups(prob, min_share=0.125):
-    """Groups of identical rows of a Normalised problem, or None when they save too little.
-
-    Identical rows have equal row minima, so only rows whose minimum repeats
-    are compared (a random projection, then an exact row comparison).
-    Returns ``(reps, members)``: representative rows and, per row, its group;
-    None unless the rows fall into at most ``(1 - min_share) n`` groups.
-    """
-    n, m = prob.shape
-    if n < 16:
-        return None
-    u0 = prob.u0
-    order = np.argsort(u0, kind="stable")
-    su = u0[order]
-    same = np.zeros(n, bool)
-    eq = su[1:] == su[:-1]
-    same[1:] |= eq
-    same[:-1] |= eq
-    if np.count_nonzero(same) < min_share * n:
-        return None
-    cand = np.sort(order[same])
-    h = _row_hash(prob.a, cand, np.random.default_rng(0).random(m))
-    key = np.lexsort((h, u0[cand]))
-    cand = cand[key]
-    members = np.arange(n)
-    _group_equal_rows(prob.a, cand, u0, h[key], members)
-    reps, inverse = np.unique(members, return_inverse=True)
-    if reps.size > (1.0 - min_share) * n:
-        return None
-    return reps.astype(np.int64), inverse.astype(np.int64)
-
-
 @njit(cache=True)
-def _row_hash(a, cand, w):
-    """``a[cand] @ w`` without copying the rows (equal rows hash equal)."""
-    m = a.shape[1]
-    out = np.empty(cand.size)
-    for t in range(cand.size):
-        i = cand[t]
+def find_groups(a, sp, u0, min_share):
+    """Groups of identical rows: ``(reps, inverse)`` (the first row of each group, the
+    group of every row, groups numbered by first row), empty arrays unless the rows fall
+    into at most ``(1 - min_share) n`` groups.
+
+    Identical rows share their minimum and a fixed projection ``sum_j w_j a_ij``:
+    rows are sorted by the projection, and the rows of one run of equal projections
+    are grouped by an exact comparison. The minima are looked at first
+    (O(n log n)): when fewer than ``min_share`` of the rows share theirs, there is
+    nothing to find.
+    """
+    n, m = a.shape
+    none = np.empty(0, np.int64)
+    su = np.sort(u0)
+    rep = 0
+    for i in range(1, n):
+        rep += su[i] == su[i - 1]
+    if 2 * rep < min_share * n:
+        return none, none
+    w = np.empty(m)
+    for j in range(m):
+        w[j] = ((j + 1) * 0.6180339887498949) % 1.0 + 0.5
+    h = np.empty(n)
+    for i in range(n):
         s = 0.0
         for j in range(m):
-            s += a[i, j] * w[j]
-        out[t] = s
-    return out
-
-
-def repeated_minima(u0, min_share=0.125) -> bool:
-    """At least ``min_share`` of the rows share their row minimum with another row (a
-    necessary condition for identical rows, :func:`row_groups`; O(n log n))."""
-    su = np.sort(u0)
-    eq = su[1:] == su[:-1]
-    return bool(eq.size and 2 * np.count_nonzero(eq) >= min_share * u0.size)
-
-
-@njit(cache=True)
-def _group_equal_rows(a, cand, u0, h, members):
-    """``members[i]`` = the first row of ``cand`` (sorted by ``(u0, h)``) equal to row i."""
-    m = a.shape[1]
-    start = 0
-    for t in range(1, cand.size + 1):
-        if t < cand.size and u0[cand[t]] == u0[cand[start]] and h[t] == h[start]:
-            continue
-        # rows cand[start:t] share (u0, h): group the exactly equal ones
-        for p in range(start, t):
-            i = cand[p]
-            if members[i] != i:
+            s += sp * a[i, j] * w[j]
+        h[i] = s
+    order = np.argsort(h, kind="mergesort")
+    label = np.full(n, -1, np.int64)  # the first row of each row's group
+    ng = 0
+    t = 0
+    while t < n:
+        e = t + 1
+        while e < n and h[order[e]] == h[order[t]]:
+            e += 1
+        for p in range(t, e):
+            i = order[p]
+            if label[i] >= 0:
                 continue
-            for q in range(p + 1, t):
-                k = cand[q]
-                if members[k] != k:
+            label[i] = i
+            ng += 1
+            for q in range(p + 1, e):
+                k = order[q]
+                if label[k] >= 0 or u0[k] != u0[i]:
                     continue
                 same = True
                 for j in range(m):
@@ -598,40 +617,96 @@ def _group_equal_rows(a, cand, u0, h, members):
                         same = False
                         break
                 if same:
-                    members[k] = i
-        start = t
+                    label[k] = i
+        t = e
+    if ng > (1.0 - min_share) * n:
+        return none, none
+    # the group of row i is the rank of its first row (mergesort keeps equal rows in
+    # index order, so the label is the smallest index of the group)
+    first = np.full(n, n, np.int64)
+    for i in range(n):
+        first[label[i]] = min(first[label[i]], i)
+    reps = np.empty(ng, np.int64)
+    gid = np.full(n, -1, np.int64)
+    g = 0
+    for i in range(n):
+        if first[label[i]] == i:
+            reps[g] = i
+            gid[label[i]] = g
+            g += 1
+    inverse = np.empty(n, np.int64)
+    for i in range(n):
+        inverse[i] = gid[label[i]]
+    return reps, inverse
+
+
+@njit(cache=True)
+def solve_groups(b, filled, src, reps, inverse, col4row, m):
+    """:func:`group_sap` from a row-level partial matching (the greedy zero matching):
+    ``(col4row, u, v, bad)`` per row (each row gets its group's potential)."""
+    n = inverse.size
+    ng = reps.size
+    cap = np.zeros(ng, np.int64)
+    for i in range(n):
+        cap[inverse[i]] += 1
+    row4col = np.full(m, -1, np.int64)
+    cnt = np.zeros(ng, np.int64)
+    for i in range(n):
+        j = col4row[i]
+        if j >= 0:
+            row4col[j] = inverse[i]
+            cnt[inverse[i]] += 1
+    ug = np.zeros(ng)
+    v = np.zeros(m)
+    bad = group_sap(b, filled, src, reps, cap, ug, v, row4col, cnt)
+    # hand the columns of each group to its rows, in row order
+    start = np.zeros(ng + 1, np.int64)
+    for g in range(ng):
+        start[g + 1] = start[g] + cap[g]
+    slots = np.full(start[ng], -1, np.int64)
+    fill = np.zeros(ng, np.int64)
+    for j in range(m):
+        g = row4col[j]
+        if g >= 0:
+            slots[start[g] + fill[g]] = j
+            fill[g] += 1
+    out = np.full(n, -1, np.int64)
+    used = np.zeros(ng, np.int64)
+    u = np.empty(n)
+    for i in range(n):
+        g = inverse[i]
+        out[i] = slots[start[g] + used[g]]
+        used[g] += 1
+        u[i] = ug[g]
+    return out, u, v, bad
+
+
+def row_groups(prob, min_share=0.125):
+    """Groups of identical rows of a Normalised problem (:func:`find_groups`):
+    ``(reps, inverse)``, or None when they save less than ``min_share`` of the rows."""
+    n, m = prob.shape
+    if n < 16:
+        return None
+    reps, inverse = find_groups(prob.a, prob.sp, prob.u0, min_share)
+    return None if reps.size == 0 else (reps, inverse)
+
+
+def repeated_minima(u0, min_share=0.125) -> bool:
+    """At least ``min_share`` of the rows share their row minimum with another row (a
+    necessary condition for identical rows; O(n log n))."""
+    su = np.sort(u0)
+    eq = su[1:] == su[:-1]
+    return bool(eq.size and 2 * np.count_nonzero(eq) >= min_share * u0.size)
 
 
 def grouped_dense(prob, groups):
     """Exact dense solve with identical rows grouped (:func:`group_sap`): ``(col4row, u, v)``
     per row (every row of a group gets the group's potential), or None if a group could
     not be augmented (infeasible: the caller's general path reports it)."""
-    n, m = prob.shape
     reps, inverse = groups
-    ng = reps.size
-    cap = np.bincount(inverse, minlength=ng).astype(np.int64)
-    row4col = np.full(m, -1, np.int64)
-    cnt = np.zeros(ng, np.int64)
-    # the greedy zero matching of the normalisation, as groups
-    held = prob.col4row >= 0
-    rows = np.nonzero(held)[0]
-    row4col[prob.col4row[rows]] = inverse[rows]
-    np.add.at(cnt, inverse[rows], 1)
-    u = np.zeros(ng)
-    v = np.zeros(m)
     b, filled, src = prob.lazy()
-    bad = group_sap(b, filled, src, reps, cap, u, v, row4col, cnt)
+    col4row, u, v, bad = solve_groups(b, filled, src, reps, inverse, prob.col4row,
+                                      prob.shape[1])
     if bad >= 0:  # pragma: no cover - feasibility was checked by normalise
         return None
-    # hand the columns of each group to its rows
-    col4row = np.full(n, -1, np.int64)
-    order = np.argsort(inverse, kind="stable")  # rows by group
-    starts = np.searchsorted(inverse[order], np.arange(ng))
-    cols = np.nonzero(row4col >= 0)[0]
-    corder = np.argsort(row4col[cols], kind="stable")
-    cols = cols[corder]
-    cstart = np.searchsorted(row4col[cols], np.arange(ng))
-    for g in range(ng):
-        k = cap[g]
-        col4row[order[starts[g]:starts[g] + k]] = cols[cstart[g]:cstart[g] + k]
-    return col4row, u[inverse], v
+    return col4row, u, v

@@ -9,17 +9,17 @@ points to points almost only uses short edges. So
 2. solve the assignment exactly on that graph with a shortest augmenting path
    method (Jonker-Volgenant / Crouse, Dijkstra on the sparse graph, numba) that
    also returns the dual potentials ``u`` (rows) and ``v`` (columns);
-3. certify against **all** pairs (:mod:`._certify`): the bound on
-   ``total - optimum`` is the complementary-slackness gap (primal minus dual)
-   plus ``n`` times the worst dual violation ``c_ij - u_i - v_j < 0``, and it
-   must be below ``1e-12`` of the cost scale (relative, not absolute);
+3. certify against **all** pairs (:mod:`._certify`): a rigorous bound on
+   ``total - optimum`` from the duals (every column's own reduced cost against
+   the least other one, widened by the rounding), which must be below
+   ``1e-12`` of the reduced total plus half an ulp of each entry used;
 4. add the violating pairs to the graph and repeat (warm-started) until the
    bound passes; otherwise fall back to an exact dense solve and say so
    (``SparseStats.fallback`` / ``reason``).
 
 Costs are the normalised ones of :mod:`._normalize` (matrices) or come from
 centred, power-of-two scaled coordinates (points, :func:`centred_scaled`), so
-the same tolerances hold at every scale and offset. For a rectangular problem
+the answer does not depend on units or offsets. For a rectangular problem
 (rows <= columns) the column duals are kept ``v_j <= 0`` with ``v_j = 0`` on
 unmatched columns, which is the dual of ``sum_i Q_ij <= 1``.
 """

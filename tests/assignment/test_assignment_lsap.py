@@ -207,8 +207,14 @@ def test_identical_rows_solved_as_groups(k, extra):
     n = 240
     p = np.repeat(rng.random((n // k + 1, 2)), k, axis=0)[:n][rng.permutation(n)]
     c = cdist(p, rng.random((n + extra, 2)))
+    from optform.assignment._dense import row_groups
+    from optform.assignment._normalize import normalise
+
+    groups = row_groups(normalise(c))
+    assert groups is not None and groups[0].size == np.unique(p, axis=0).shape[0]
+    for i in range(n):  # every row is identical to its group's representative
+        assert np.array_equal(c[i], c[groups[0][groups[1][i]]])
     res = solve_lsap(c)
-    assert res.stats.get("row_groups", 0) == np.unique(p, axis=0).shape[0]
     assert res.certified
     r0, c0 = scipy_lsa(c)
     assert c[res.row_ind, res.col_ind].sum() == pytest.approx(c[r0, c0].sum(), rel=1e-12)
