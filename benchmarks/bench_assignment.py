@@ -20,8 +20,8 @@ Sections (``--sections``, default all):
     normalisation, solve and certificate included). Each seed is timed in
     ``--repeat`` rounds (default 7), every case once per round, interleaved in
     this process (a sample repeats a call until it lasts 0.05 s); a peer
-    slower than 4x the fastest in the warm-up round is timed in 3 rounds only
-    (its ratio is far from deciding anything). Per
+    slower than 4x the fastest peer in the warm-up round is timed in 3 rounds
+    only (its ratio is far from deciding anything). Per
     (family, N): the median over seeds of each solver's median time,
     ``auto`` = optform / fastest peer (target <= 1.0), ``seed swing`` =
     largest / smallest of optform's per-seed ratios to the fastest peer and
@@ -235,14 +235,14 @@ SAMPLE_S = 0.05
 
 def timed_rounds(cases, repeat):
     """Interleaved rounds: every case once per round (a sample repeats its call to last
-    SAMPLE_S); a case slower than SLOW_FACTOR x the fastest in the warm-up round runs
-    SLOW_ROUNDS rounds only. Returns {name: [seconds per call, ...]}."""
+    SAMPLE_S); a peer slower than SLOW_FACTOR x the fastest peer in the warm-up round runs
+    SLOW_ROUNDS rounds only ("auto" always runs all). Returns {name: [s per call, ...]}."""
     warm = {}
     for name, fn in cases.items():
         t0 = time.perf_counter()
         fn()
         warm[name] = time.perf_counter() - t0
-    fastest = min(warm.values())
+    fastest = min(w for name, w in warm.items() if name != "auto")
     reps = {name: max(1, math.ceil(SAMPLE_S / max(w, 1e-7))) for name, w in warm.items()}
     times = {name: [] for name in cases}
     for r in range(repeat):
