@@ -31,9 +31,10 @@ Sections (``--sections``, default all):
     share of auto's time, fallbacks, the largest gap to scipy's total
     (relative) and a verdict.
 ``memory``
-    Extra peak resident memory of one solve in a fresh subprocess (ru_maxrss
-    after the solve minus before, with the matrix already built), every
-    family of the grid at N = 2048.
+    Extra peak resident memory of one solve in a fresh subprocess (Linux:
+    the peak is reset to the current resident set through
+    ``/proc/self/clear_refs`` once the matrix is built and the solver warm,
+    then ``VmHWM`` minus that), every family of the grid at N = 2048.
 ``bottleneck``
     ``assign(objective="bottleneck")`` against ``assign(objective="sum")`` on
     the same points at N = 2000: uniform, clustered (8 tight clusters of
@@ -435,10 +436,14 @@ def memory_rows(n, families, timeout):
                 run(instance({fam!r}, 40, 1)[0])          # compile / warm up on a small one
                 c = instance({fam!r}, {n}, 0)[0]
                 c = c.T.copy() if c.shape[0] > c.shape[1] else c
-                before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+                def kib(key):
+                    for line in open("/proc/self/status"):
+                        if line.startswith(key):
+                            return int(line.split()[1])
+                open("/proc/self/clear_refs", "w").write("5")  # peak RSS := current RSS
+                before = kib("VmRSS")
                 run(c)
-                after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-                print(json.dumps({{"mib": (after - before) / 1024}}))
+                print(json.dumps({{"mib": (kib("VmHWM") - before) / 1024}}))
             """)
             got = run_guarded(code, timeout)
             row[name] = ("timeout" if got is None else got.get("error", None) or got["mib"])
