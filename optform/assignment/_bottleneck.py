@@ -1,25 +1,33 @@
 """Bottleneck assignment: minimise the longest trip, then the total among those.
 
-Threshold search: the smallest cost value ``t`` such that the pairs with
-``d_ij <= t`` still admit a full matching (Hopcroft-Karp,
-``scipy.sparse.csgraph.maximum_bipartite_matching``), found by bisection over
-the sorted distinct values of a candidate edge set; then, among the
-matchings whose longest trip is ``t``, the cheapest in total (lexicographic
-bottleneck / sum, exact shortest augmenting paths on the graph ``d <= t``), so
-the answer is well defined when many matchings share the bottleneck.
+Two exact searches for the bottleneck value ``t*`` (the smallest ``t`` such
+that the pairs with ``d_ij <= t`` still admit a full matching), chosen by
+where the optimum lies; then, among the matchings whose longest trip is
+``t*``, the cheapest in total (lexicographic bottleneck / sum), so the answer
+is well defined when many matchings share the bottleneck.
 
-The candidate set is small and exact:
+On a matrix (:func:`bottleneck_assignment`), and for points whose optimum is
+not local: minimax augmenting paths on the dense matrix (:func:`dense_threshold`,
+Derigs & Zimmermann 1978), then the tie-break as one dense assignment with
+the pairs above ``t*`` forbidden, by the fastest exact method for it
+(:mod:`._lsap`: the auction for clustered or separated points), certified.
+
+For points whose optimum is local (a maximum matching of the k-nearest graph
+leaves at most an eighth of the rows free), candidate graphs without a
+matrix:
 
 1. the k-nearest graph (each row's and each column's ``k`` smallest ``d``,
-   from k-d trees when the costs come from points) gives, by the same
-   threshold search, a bottleneck value ``t_k >= t*`` (a full matching of a
-   subgraph is a full matching);
-2. *all* pairs with ``d_ij <= t_k`` (one pass over a matrix, or a k-d tree
-   range query) then contain every pair a bottleneck-optimal matching can
-   use, and the search on them is exact.
+   from k-d trees) gives, by bisection over its sorted distinct values with
+   a bipartite matching per test (Hopcroft-Karp, warm-started), a
+   bottleneck value ``t_k >= t*`` (a full matching of a subgraph is a full
+   matching);
+2. *all* pairs with ``d_ij <= t_k`` (a k-d tree range query) then contain
+   every pair a bottleneck-optimal matching can use, and the same search on
+   them is exact; the tie-break runs on the graph ``d <= t*`` (an auction's
+   prices, then exact shortest augmenting paths).
 
 Lower bound: every row (and, when square, every column) needs one of its
-pairs, so ``t* >= max_i min_j d_ij``; the search starts there. Points on a
+pairs, so ``t* >= max_i min_j d_ij``; the searches start there. Points on a
 line (d = 1, as many slots as vehicles) need no search: the sorted matching
 is optimal for the bottleneck and for every convex sum (Euclidean, squared).
 """
@@ -37,8 +45,12 @@ __all__ = ["bottleneck_assignment", "bottleneck_points", "sorted_matching_1d"]
 
 _INF = np.inf
 _K = 16
-#: Below this many pairs ``bottleneck_points`` works on the distance matrix.
-_DENSE_MAX = 512 * 512
+#: Below this many pairs ``bottleneck_points`` works on the distance matrix directly.
+_SMALL = 512 * 512
+#: Up to this many pairs (128 MiB) it does so when the optimum is not local: a maximum
+#: matching of the k-nearest graph leaves more than ``_NONLOCAL`` of the rows free.
+_DENSE_MAX = 1 << 24
+_NONLOCAL = 1 / 8
 
 
 @njit(cache=True)
@@ -136,6 +148,154 @@ def hopcroft_karp(n, m, indptr, indices, col4row, row4col):
                     cstack[top] = j
                     top += 1
                     stack[top] = i2
+
+
+def dense_threshold(d):
+    """The bottleneck value of a dense ``(n, m)`` matrix (``n <= m``, ``+inf`` forbidden):
+    the least ``t`` such that the pairs ``d <= t`` hold a full matching.
+
+    Minimax augmenting paths (Derigs & Zimmermann, "An augmenting path method
+    for solving linear bottleneck assignment problems", Computing 1978): rows
+    first take their cheapest column while it is free (a matching whose
+    longest pair is least for its rows); then each free row is matched along
+    the augmenting path whose longest new pair is least, found by Dijkstra's
+    method with ``max`` in place of ``+`` (pairs below the current value ``B``
+    count as ``B``), and ``B`` rises to that path's value. If ``M`` is a
+    least-bottleneck matching of its rows, the augmented one is least for its
+    rows too (any matching of them, against ``M``, holds an augmenting path
+    from the new row whose new pairs are its own), so the last ``B`` is the
+    optimum. Starting ``B`` at the lower bound ``max_i min_j d_ij`` (and, when
+    square, ``max_j min_i d_ij``) changes nothing and saves searching below
+    it. About one dense shortest-path solve: 2-8x faster than bisection over
+    the entries with a bipartite matching per test (measured at N = 2000).
+    Returns ``(t, col4row, pops)``; ``(None, None, pops)`` when no full
+    matching avoids the forbidden pairs.
+    """
+    n, m = d.shape
+    fin = np.isfinite(d)
+    if not fin.any(axis=1).all():
+        return None, None, 0
+    lb = float(np.where(fin, d, _INF).min(axis=1).max())
+    if n == m:
+        lb = max(lb, float(np.where(fin, d, _INF).min(axis=0).max()))
+    col4row, t, pops = minimax_sap(d, lb)
+    if t < 0:
+        return None, None, pops
+    return float(t), col4row, pops
+
+
+@njit(cache=True)
+def minimax_sap(d, lb):
+    """The kernel of :func:`dense_threshold`: ``(col4row, t, pops)``, ``t = -1`` when a row
+    cannot be matched."""
+    n, m = d.shape
+    col4row = np.full(n, -1, np.int64)
+    row4col = np.full(m, -1, np.int64)
+    for i in range(n):
+        best = _INF
+        bj = -1
+        for j in range(m):
+            if d[i, j] < best:
+                best = d[i, j]
+                bj = j
+        if bj >= 0 and row4col[bj] < 0:
+            col4row[i] = bj
+            row4col[bj] = i
+    b = lb
+    lab = np.empty(m)
+    path = np.full(m, -1, np.int64)
+    sc = np.zeros(m, np.bool_)
+    scl = np.empty(m, np.int64)
+    pops = 0
+    for cur in range(n):
+        if col4row[cur] >= 0:
+            continue
+        lab[:] = _INF
+        nsc = 0
+        i = cur
+        cl = b
+        sink = -1
+        while sink < 0:
+            for j in range(m):  # relax: the path's longest pair through row i
+                x = d[i, j]
+                c = cl if x < cl else x
+                if c < lab[j] and not sc[j]:
+                    lab[j] = c
+                    path[j] = i
+            lowest = _INF
+            jj = -1
+            for j in range(m):  # the least label not yet scanned; ties to a free column
+                s = lab[j]
+                if not sc[j] and (s < lowest or (s == lowest and row4col[j] < 0
+                                                  and row4col[jj] >= 0)):
+                    lowest = s
+                    jj = j
+            if jj < 0 or lowest == _INF:
+                return col4row, -1.0, pops
+            pops += 1
+            sc[jj] = True
+            scl[nsc] = jj
+            nsc += 1
+            if row4col[jj] < 0:
+                sink = jj
+            else:
+                i = row4col[jj]
+                cl = lowest
+        if lab[sink] > b:
+            b = lab[sink]
+        for t in range(nsc):
+            sc[scl[t]] = False
+        j = sink
+        while True:
+            i = path[j]
+            row4col[j] = i
+            nxt = col4row[i]
+            col4row[i] = j
+            j = nxt
+            if i == cur:
+                break
+    return col4row, b, pops
+
+
+def dense_bottleneck(d, c=None, stats=None):
+    """Lexicographic bottleneck assignment of a dense matrix: the least longest trip
+    (:func:`dense_threshold`), then the least total ``c`` (default ``d``) among the
+    matchings that achieve it, solved as one dense assignment whose pairs above the
+    threshold are forbidden, by the fastest exact method for it and certified
+    (:func:`._lsap.solve_lsap`'s machinery: the auction where the optimum is not local,
+    as for clustered points). Returns ``(col4row, t, info)``."""
+    from ._lsap import _solve
+    from ._normalize import normalise
+
+    n, m = d.shape
+    info = {} if stats is None else stats
+    t, _, pops = dense_threshold(d)
+    info["minimax_pops"] = pops
+    if t is None:
+        raise InfeasibleError("cost matrix is infeasible: forbidden pairs leave no full matching")
+    tb = d if c is None else c
+    cost = np.where(d <= t, tb, _INF)
+    info["exact_edges"] = int(np.count_nonzero(d <= t))
+    prob = normalise(cost, feasible=True)  # the threshold test found a full matching
+    col4row, used, cert, fallback, reason = _solve(prob, "auto", None, info, False)
+    info["tiebreak_method"] = used
+    info["tiebreak_gap_bound"] = float(cert.bound) if cert is not None else float("nan")
+    info["tiebreak_certified"] = bool(cert is not None and cert.ok)
+    info["threshold"] = t
+    return np.asarray(col4row, np.int64), t, info
+
+
+@njit(cache=True)
+def data_at(indptr, cols, data, col4row):
+    """The value of each row's edge to ``col4row[i]`` in a CSR graph (inf if absent)."""
+    n = col4row.size
+    out = np.full(n, np.inf)
+    for i in range(n):
+        for p in range(indptr[i], indptr[i + 1]):
+            if cols[p] == col4row[i]:
+                out[i] = data[p]
+                break
+    return out
 
 
 @njit(cache=True)
@@ -265,11 +425,19 @@ def _tiebreak(n, m, rows, cols, c):
 
     Costs are normalised per row (row minima subtracted, a power-of-two scale)
     before the sparse shortest augmenting path solver; the answer is certified
-    by the reduced costs of the graph's edges. Returns ``(col4row, certified gap
-    bound in cost units)``.
+    by the reduced costs of the graph's edges, with the rounding of the
+    normalisation and of the reduced costs bounded as in
+    :func:`._certify.scan_certificate` and the acceptance rule of
+    :mod:`._certify`. Returns ``(col4row, certificate)`` (cost units).
     """
-    from ._certify import assess
-    from ._sparse import _augmenting_row_reduction, _row_reduce, sap_sparse
+    from ._certify import FLOAT_UNIT, decide, floor_weight, rectangular_terms
+    from ._sparse import (
+        _augmenting_row_reduction,
+        _row_min,
+        _row_reduce,
+        _sparse_auction,
+        sap_sparse,
+    )
 
     order = np.lexsort((cols, rows))  # the edges are distinct pairs: CSR order
     r2, c2, cc = rows[order], cols[order], np.asarray(c, float)[order]
@@ -291,18 +459,49 @@ def _tiebreak(n, m, rows, cols, c):
     v = np.zeros(m)
     col4row = np.full(n, -1, np.int64)
     row4col = np.full(m, -1, np.int64)
-    _row_reduce(n, indptr, c2, data, u, v, col4row, row4col)
+    if n == m and n > 64:
+        # the bottleneck graph forces long augmenting paths: an epsilon-scaling auction's
+        # prices first (measured 3-6x faster at N = 2000 than shortest paths from row
+        # reduction), then the exact phase repairs what is not tight
+        span = float(data.max() - data.min()) if data.size else 0.0
+        price = np.zeros(m)
+        col, ok = _sparse_auction(n, m, indptr, c2, data, price, max(span, 1e-300) / 4.0,
+                                  max(span, 1e-300) * 4.0 ** -6, 4.0, 16 * n * 7)
+        if ok:
+            v[:] = -price
+            _row_min(n, indptr, c2, data, v, u)
+            hold = data_at(indptr, c2, data, col) - u - v[col] <= 2.0 ** -48
+            col4row[hold] = col[hold]
+            row4col[col[hold]] = np.nonzero(hold)[0]
+        else:
+            v[:] = 0.0
+    if not (col4row >= 0).any():
+        _row_reduce(n, indptr, c2, data, u, v, col4row, row4col)
     _augmenting_row_reduction(n, indptr, c2, data, u, v, col4row, row4col, 2)
     stuck = np.zeros(n, np.bool_)
     if sap_sparse(n, m, indptr, c2, data, u, v, col4row, row4col, stuck):  # pragma: no cover
         raise InfeasibleError("cost matrix is infeasible: no full matching at the bottleneck")
     rr = data - u[r2] - v[c2]
-    # the matched edge of each row
+    # rigorous row bound over the graph's edges: sum_i max(0, r_i,c(i) - min_{j != c(i)} r_ij),
+    # each reduced cost widened by its rounding (two in the normalisation, two in r)
+    cm = np.abs(cmin[c2]) * sigma if n == m else 0.0
+    x = 3.0 * np.abs(data) + np.abs(u[r2]) + cm + np.abs(rr)
+    err = FLOAT_UNIT * x + np.where(x > 0.0, 2.0 ** -1073, 0.0)
     mk = np.searchsorted(keys, np.arange(n) * m + col4row)
-    b = data[mk]
-    bound, _, _ = assess(n, m, b, b - u - v[col4row], v, col4row, float(rr.min()),
-                         max(float(data.max()) if data.size else 0.0, 1e-300))
-    return col4row, bound / sigma
+    t = rr - err
+    t[mk] = _INF
+    lo = np.full(n, _INF)
+    np.minimum.at(lo, r2, t)
+    lo = lo - 2.0 * FLOAT_UNIT * np.abs(np.where(np.isfinite(lo), lo, 0.0))
+    hi = rr[mk] + err[mk]
+    d = np.maximum(hi - lo, 0.0)
+    d = np.where(d > 0.0, d + 2.0 ** -1073, 0.0)
+    gap = float(np.sum(d)) * (1.0 + 4.0 * (n + 4) * FLOAT_UNIT)
+    gap += rectangular_terms(v, col4row, n, m)
+    used = cc[mk]
+    cert = decide(gap, float(np.sum(data[mk])), float(np.sum(err[mk])), float(np.sum(used)),
+                  float(np.sum(np.abs(used))), sigma, 1.0, "float64", floor_weight(True))
+    return col4row, cert
 
 
 def _solve(n, m, cand, exact_set, tiebreak_costs):
@@ -331,32 +530,12 @@ def _solve(n, m, cand, exact_set, tiebreak_costs):
     if t is None:
         raise InfeasibleError("cost matrix is infeasible: forbidden pairs leave no full matching")
     keep = d2 <= t
-    col4row, gap = _tiebreak(n, m, r2[keep], c2[keep], tiebreak_costs(r2[keep], c2[keep], d2[keep]))
-    info["tiebreak_gap_bound"] = gap
+    col4row, cert = _tiebreak(n, m, r2[keep], c2[keep],
+                              tiebreak_costs(r2[keep], c2[keep], d2[keep]))
+    info["tiebreak_gap_bound"] = cert.bound
+    info["tiebreak_certified"] = cert.ok
     info["threshold"] = t
     return col4row, t, info
-
-
-@njit(cache=True)
-def _pairs_le(d, t):
-    n, m = d.shape
-    cnt = 0
-    for i in range(n):
-        for j in range(m):
-            cnt += d[i, j] <= t
-    rows = np.empty(cnt, np.int64)
-    cols = np.empty(cnt, np.int64)
-    vals = np.empty(cnt)
-    k = 0
-    for i in range(n):
-        for j in range(m):
-            x = d[i, j]
-            if x <= t:
-                rows[k] = i
-                cols[k] = j
-                vals[k] = x
-                k += 1
-    return rows, cols, vals
 
 
 def bottleneck_assignment(cost, tiebreak=None):
@@ -402,29 +581,7 @@ def bottleneck_matrix(cost, tiebreak=None):
         from ..errors import ShapeMismatchError
 
         raise ShapeMismatchError(f"tiebreak has shape {tb.shape}: expected {d.shape}")
-
-    def cand(k):
-        from ._sparse import knn_dense
-
-        z = np.zeros(max(n, m))
-        rnb, cnb = knn_dense(d, 1.0, z[:n], z[:m], 1.0, np.arange(n), min(k, m), min(k, n))
-        ri = np.repeat(np.arange(n), rnb.shape[1])[rnb.ravel() >= 0]
-        rj = rnb.ravel()[rnb.ravel() >= 0]
-        ci = cnb.ravel()[cnb.ravel() >= 0]
-        cj = np.repeat(np.arange(m), cnb.shape[1])[cnb.ravel() >= 0]
-        rows = np.concatenate([ri, ci])
-        cols = np.concatenate([rj, cj])
-        key = _dedup(rows * m + cols)
-        rows, cols = key // m, key % m
-        return rows, cols, d[rows, cols]
-
-    def exact_set(t):
-        return _pairs_le(d, t)
-
-    def costs(rows, cols, dv):
-        return dv if tb is None else tb[rows, cols]
-
-    return _solve(n, m, cand, exact_set, costs)
+    return dense_bottleneck(d, tb)
 
 
 def sorted_matching_1d(x, y):
@@ -453,14 +610,18 @@ def bottleneck_points(p, g, squared: bool):
     if n == 0:
         return np.empty(0, np.int64), 0.0, {}
     ps, gs, scale = centred_scaled(np.asarray(p, float), np.asarray(g, float))
-    if n * m <= _DENSE_MAX:
-        # small: the candidates from one pass over the distance matrix beat k-d trees
+
+    def dense():
         d = _dist_matrix(ps, gs)
         col4row, t, info = bottleneck_matrix(d, d * d if squared else None)
         if squared:  # the tie-break on the squared distances of the same formula
             info["tiebreak"] = "squared"
         info["threshold"] = t / scale
+        info["path"] = "distance matrix"
         return col4row, t / scale, info
+
+    if n * m <= _SMALL:
+        return dense()
     tp, tg = cKDTree(ps), cKDTree(gs)
 
     def dist(rows, cols):
@@ -493,6 +654,17 @@ def bottleneck_points(p, g, squared: bool):
     def costs(rows, cols, dv):
         return edge_cost_points(ps, gs, True, rows, cols) if squared else dv
 
+    if n * m <= _DENSE_MAX:
+        # the k-nearest graph decides: a full matching, or nearly, and the optimum is local
+        # (candidate graphs, a sparse tie-break); else (clusters of unequal size,
+        # separated sets) the distance matrix, minimax paths and a dense tie-break (the
+        # candidate graphs had to grow to 1024 per row there: 20 s at N = 2000)
+        from ._sparse import deficiency
+
+        rows, cols, _ = cand(_K)
+        if deficiency(n, m, rows * m + cols) > n * _NONLOCAL:
+            return dense()
     col4row, t, info = _solve(n, m, cand, exact_set, costs)
     info["threshold"] = t / scale
+    info["path"] = "k-d trees"
     return col4row, t / scale, info

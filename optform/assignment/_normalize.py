@@ -46,7 +46,7 @@ from ..errors import (
 )
 
 __all__ = ["Normalised", "as_cost_matrix", "normalise", "bval", "MSG_INFEASIBLE", "MSG_INVALID",
-           "infeasible", "check_full_matching"]
+           "infeasible", "check_full_matching", "ensure_row", "fill_rows"]
 
 MSG_INVALID = "matrix contains invalid numeric entries"
 MSG_INFEASIBLE = "cost matrix is infeasible"
@@ -115,7 +115,8 @@ def pow2_scale(spread):
 
 @njit(cache=True)
 def _col_pass(a, sp, u0):
-    """Column minima and maxima of the row-reduced matrix ``sp a - u0`` (vectorised).
+    """Column minima and maxima of the row-reduced matrix ``sp a - u0`` (vectorised), and
+    whether every ``sp a_ij - u0_i`` was exact in float64 (TwoSum error 0).
 
     ``v0_j = inf`` marks a column without a finite entry; ``tmax_j = inf`` a
     column with a forbidden pair (or an overflow, see :func:`normalise`).
@@ -123,13 +124,17 @@ def _col_pass(a, sp, u0):
     n, m = a.shape
     v0 = np.full(m, _INF)
     tmax = np.full(m, -_INF)
+    inexact = 0
     for i in range(n):
         ui = u0[i]
         for j in range(m):
-            t = sp * a[i, j] - ui
+            x = sp * a[i, j]
+            t = x - ui
             v0[j] = min(v0[j], t)
             tmax[j] = max(tmax[j], t)
-    return v0, tmax
+            bb = t - x  # TwoSum(x, -ui): the rounding error of t
+            inexact += ((x - (t - bb)) + (-ui - bb)) != 0.0
+    return v0, tmax, inexact == 0
 
 
 @njit(cache=True)
@@ -166,6 +171,24 @@ def _spread_greedy(a, sp, u0, v0, col4row, row4col):
                     matched += 1
                     break
     return cm.max() if m else 0.0, ninf, matched
+
+
+@njit(cache=True, inline="always")
+def ensure_row(b, filled, src, i):
+    """Compute row ``i`` of the normalised matrix into ``b`` unless ``filled[i]``."""
+    if not filled[i]:
+        a, sp, u0, v0, sigma = src
+        u0i = u0[i]
+        for j in range(b.shape[1]):
+            b[i, j] = bval(a[i, j], sp, u0i, v0[j], sigma)
+        filled[i] = True
+
+
+@njit(cache=True)
+def fill_rows(b, filled, src):
+    """Every row of the lazy buffer (:meth:`Normalised.lazy`)."""
+    for i in range(b.shape[0]):
+        ensure_row(b, filled, src, i)
 
 
 @njit(cache=True)
@@ -205,25 +228,49 @@ class Normalised:
         The greedy matching on the zeros of ``b`` (-1 where free).
     matched : int
         Its size; ``== n`` means it is optimal (certified by ``u = v = 0``).
+    exact : bool
+        Every row reduction ``sp a_ij - u0_i`` was exact in float64 and ``|sp| = 1``:
+        then every exact reduced entry is ``>= 0`` and the zeros of ``b`` are exact zeros.
     """
 
     __slots__ = ("a", "sp", "u0", "v0", "sigma", "spread", "transposed", "has_inf", "col4row",
-                 "row4col", "matched", "shape", "_b", "bmax")
+                 "row4col", "matched", "shape", "_b", "bmax", "exact")
+
+    def lazy(self):
+        """``(b, filled, source)``: the normalised matrix as a buffer whose rows are
+        computed on first use (:func:`ensure_row`, ``filled[i]`` says which), and the
+        arguments of :func:`bval` ``(a, sp, u0, v0, sigma)``. The buffer is allocated
+        once (untouched pages cost nothing), so a solver that scans few rows (ties: a
+        few free rows after the greedy matching) does not pay for the whole matrix: at
+        2048 x 2048 materialising it cost 30 ms, mostly page faults."""
+        if self._b is None:
+            n, m = self.shape
+            self._b = (np.empty((n, m)), np.zeros(n, np.bool_))
+        b, filled = self._b
+        return b, filled, (self.a, float(self.sp), self.u0, self.v0, float(self.sigma))
 
     def b(self) -> np.ndarray:
-        """The normalised matrix, materialised (a new ``(n, m)`` array, cached)."""
-        if self._b is None:
-            self._b = _materialise(self.a, self.sp, self.u0, self.v0, self.sigma)
-        return self._b
+        """The normalised matrix, materialised (cached; the buffer of :meth:`lazy`)."""
+        b, filled, src = self.lazy()
+        fill_rows(b, filled, src)
+        return b
+
+    def reduced(self) -> np.ndarray:
+        """The reduced matrix ``(sp a - u0) - v0`` without the power-of-two scale (a new
+        ``(n, m)`` array): what a solver that is indifferent to scale but not to underflow
+        should see (scaling 1e-300 entries of a matrix that also holds 1e300 to [0, 1)
+        rounds them to 0)."""
+        return _materialise(self.a, self.sp, self.u0, self.v0, 1.0)
 
 
-def normalise(cost, maximize: bool = False) -> Normalised:
+def normalise(cost, maximize: bool = False, feasible: bool = False) -> Normalised:
     """Validate like scipy and normalise (see the module docstring).
 
     Raises ShapeMismatchError (not 2-D), InvalidTypeError (not castable to
     float64), NonFiniteError ("matrix contains invalid numeric entries": NaN,
     or -inf, +inf when maximising) and InfeasibleError ("cost matrix is
-    infeasible": the finite entries admit no full matching). Empty matrices
+    infeasible": the finite entries admit no full matching; not checked when
+    the caller knows a full matching, ``feasible=True``). Empty matrices
     return a problem with ``shape[0] == 0`` or ``shape[1] == 0``.
     """
     a = as_cost_matrix(cost)
@@ -243,6 +290,7 @@ def normalise(cost, maximize: bool = False) -> Normalised:
         p.sp, p.u0, p.v0, p.sigma, p.spread, p.has_inf, p.matched = sgn, np.zeros(n), np.zeros(m), \
             1.0, 0.0, False, 0
         p.bmax = 0.0
+        p.exact = True
         return p
     sp = sgn
     for _attempt in range(2):
@@ -260,7 +308,7 @@ def normalise(cost, maximize: bool = False) -> Normalised:
             raise infeasible(f"{'column' if transposed else 'row'} "
                              f"{int(np.flatnonzero(u0 == _INF)[0])} has no finite entry")
         if n == m:
-            v0, tmax = _col_pass(a, sp, u0)
+            v0, tmax, exact = _col_pass(a, sp, u0)
             if np.isinf(v0).any():
                 raise infeasible(f"{'row' if transposed else 'column'} "
                                  f"{int(np.flatnonzero(np.isinf(v0))[0])} has no finite entry")
@@ -268,6 +316,7 @@ def normalise(cost, maximize: bool = False) -> Normalised:
         else:
             v0 = np.zeros(m)
             suspect = False
+            exact = True
         p.col4row[:] = -1
         p.row4col[:] = -1
         spread, ninf, matched = _spread_greedy(a, sp, u0, v0, p.col4row, p.row4col)
@@ -279,7 +328,7 @@ def normalise(cost, maximize: bool = False) -> Normalised:
         if fin.size == 0 or float(np.abs(fin).max()) < _BIG:
             break
         sp = sgn * 2.0 ** -8
-    if has_inf:
+    if has_inf and not feasible:
         check_full_matching(a)
     # clamped so sigma stays finite for subnormal spreads (then max b < 1/2:
     # tolerances use bmax, not 1)
@@ -287,6 +336,8 @@ def normalise(cost, maximize: bool = False) -> Normalised:
     p.sp, p.u0, p.v0, p.sigma, p.spread, p.has_inf, p.matched = sp, u0, v0, sigma, float(spread), \
         bool(has_inf), int(matched)
     p.bmax = float(spread) * sigma
+    # the greedy zero matching is then optimal with u = v = 0 exactly (_lsap._zeros)
+    p.exact = bool(exact and abs(sp) == 1.0)
     return p
 
 

@@ -9,17 +9,17 @@ points to points almost only uses short edges. So
 2. solve the assignment exactly on that graph with a shortest augmenting path
    method (Jonker-Volgenant / Crouse, Dijkstra on the sparse graph, numba) that
    also returns the dual potentials ``u`` (rows) and ``v`` (columns);
-3. certify against **all** pairs (:mod:`._certify`): the bound on
-   ``total - optimum`` is the complementary-slackness gap (primal minus dual)
-   plus ``n`` times the worst dual violation ``c_ij - u_i - v_j < 0``, and it
-   must be below ``1e-12`` of the cost scale (relative, not absolute);
+3. certify against **all** pairs (:mod:`._certify`): a rigorous bound on
+   ``total - optimum`` from the duals (every column's own reduced cost against
+   the least other one, widened by the rounding), which must be below
+   ``1e-12`` of the reduced total plus half an ulp of each entry used;
 4. add the violating pairs to the graph and repeat (warm-started) until the
    bound passes; otherwise fall back to an exact dense solve and say so
    (``SparseStats.fallback`` / ``reason``).
 
 Costs are the normalised ones of :mod:`._normalize` (matrices) or come from
 centred, power-of-two scaled coordinates (points, :func:`centred_scaled`), so
-the same tolerances hold at every scale and offset. For a rectangular problem
+the answer does not depend on units or offsets. For a rectangular problem
 (rows <= columns) the column duals are kept ``v_j <= 0`` with ``v_j = 0`` on
 unmatched columns, which is the dual of ``sum_i Q_ij <= 1``.
 """
@@ -32,11 +32,18 @@ import numpy as np
 
 from .._jit import njit
 from ..errors import SolverError
-from ._certify import ADD_TOL, CERT_RTOL, assess, dense_scan, matched_reduced
+from ._certify import (
+    ADD_TOL,
+    FLOAT_UNIT,
+    certify,
+    decide,
+    floor_weight,
+    scan_certificate,
+)
 from ._normalize import bval
 
 __all__ = ["SparseStats", "solve_dense_sparse", "solve_points_sparse", "centred_scaled",
-           "certify_dense"]
+           "exact_dense"]
 
 _INF = np.inf
 
@@ -417,12 +424,15 @@ def _reduced_row(px, py, pz, gt, d, v, ui, squared, r):
 
 
 @njit(cache=True)
-def points_scan(p, g, squared, u, v, thr, limit, tol):
-    """:func:`._certify.dense_scan` for point costs: ``(rows, cols, violations, min_r, collected)``.
+def points_scan(p, g, squared, u, v, col4row, thr, limit, tol):
+    """:func:`._certify.scan_certificate` for point costs (the same outputs and bound).
 
-    The reduced costs of a row are computed in one vectorised loop (the cost
-    formula of :func:`_pcost`), the running minimum and the hit count in a
-    second; pairs are collected only on rows with a hit.
+    The costs ``d_ij`` are those of :func:`_pcost` on the scaled points: they
+    are the problem's entries (no normalisation rounding), so a reduced cost
+    ``r = (d - u_i) - v_j`` carries two roundings. The reduced costs of a row
+    are computed in one vectorised loop, the column minima (widened by the
+    rounding bound) and the hit count in a second; pairs are collected only on
+    rows with a hit.
     """
     n, d = p.shape
     m = g.shape[0]
@@ -430,20 +440,43 @@ def points_scan(p, g, squared, u, v, thr, limit, tol):
     out_i = np.empty(limit, np.int64)
     out_j = np.empty(limit, np.int64)
     r = np.empty(m)
-    cmin = np.full(m, _INF)
+    clo = np.full(m, _INF)
+    own_hi = np.full(m, -_INF)
+    own_lo = np.full(m, _INF)
     cnt = 0
     got = 0
     kept = 0
     cut = max(thr, -tol)
+    c = FLOAT_UNIT
+    tiny = 2.0 ** -1073
+    pb = 0.0
+    bad = False
     for i in range(n):
         px = p[i, 0]
         py = p[i, 1] if d > 1 else 0.0
         pz = p[i, 2] if d > 2 else 0.0
-        _reduced_row(px, py, pz, gt, d, v, u[i], squared, r)
+        ui = u[i]
+        aui = abs(ui)
+        ci = col4row[i]
+        if ci < 0 or own_hi[ci] > -_INF:
+            bad = True
+            continue
+        _reduced_row(px, py, pz, gt, d, v, ui, squared, r)
         hits = 0
         for j in range(m):
-            cmin[j] = min(cmin[j], r[j])
-            hits += r[j] < cut
+            rj = r[j]
+            hits += rj < cut
+            # |d_ij| <= |r| + |u_i| + |v_j| (1 + 2c): the rounding of r is bounded by
+            # c (|d| + |u_i| + |r|) <= c (2 |r| + 2 |u_i| + |v_j|) (1 + 2c)
+            t = rj - (c * (1.0 + 4.0 * c) * (2.0 * abs(rj) + 2.0 * aui + abs(v[j])) + tiny)
+            t = _INF if j == ci else t
+            clo[j] = min(clo[j], t)
+        dc = _pcost(p, g, i, ci, squared)
+        rc = (dc - ui) - v[ci]
+        e = c * (abs(dc) + aui + abs(rc)) + tiny
+        own_hi[ci] = rc + e
+        own_lo[ci] = rc - e
+        pb += dc
         if hits == 0:
             continue
         for j in range(m):
@@ -454,8 +487,28 @@ def points_scan(p, g, squared, u, v, thr, limit, tol):
                     out_i[kept] = i
                     out_j[kept] = j
                     kept += 1
-    worst = cmin.min() if m else _INF
-    return out_i[:kept], out_j[:kept], cnt, worst, got
+    gap = 0.0
+    worst = _INF
+    for j in range(m):
+        lo = clo[j] - 2.0 * c * abs(clo[j]) if clo[j] < _INF else _INF
+        matched = own_hi[j] > -_INF
+        worst = min(worst, lo)
+        if n >= m:
+            dd = own_hi[j] - lo
+        elif matched:
+            mn = min(own_lo[j], lo)
+            dd = (v[j] + own_hi[j]) - min(0.0, v[j] + mn) + \
+                4.0 * c * (abs(v[j]) + abs(own_hi[j]) + abs(mn))
+        else:
+            t = v[j] + lo
+            dd = -t + 4.0 * c * (abs(v[j]) + abs(lo)) if t < 4.0 * c * (abs(v[j]) + abs(lo)) \
+                else 0.0
+        if dd > 0.0:
+            gap += dd * (1.0 + 2.0 * c) + tiny
+    gap = gap * (1.0 + 4.0 * (m + 4) * c)
+    if bad or not (gap < _INF):
+        gap = _INF
+    return out_i[:kept], out_j[:kept], cnt, worst, got, gap, pb, 0.0, pb, pb
 
 
 # --------------------------------------------------------------------------- drivers
@@ -463,7 +516,7 @@ class SparseStats:
     """What the sparse solve did (rounds, edges, violations, certificate, fallback)."""
 
     __slots__ = ("rounds", "edges", "violations", "fallback", "k", "reason", "auction_rounds",
-                 "bound", "total", "certified", "deficiency")
+                 "bound", "total", "certified", "deficiency", "cert")
 
     def __init__(self, k):
         self.rounds = 0
@@ -477,6 +530,7 @@ class SparseStats:
         self.total = float("nan")
         self.certified = False
         self.deficiency = 0
+        self.cert = None
 
     def to_dict(self):
         return {"rounds": self.rounds, "edges": self.edges, "violations": list(self.violations),
@@ -525,10 +579,10 @@ def _solve_loop(n, m, keys, edge_cost, scan, assess_fn, tol, max_rounds, stats, 
     """Solve on the candidate graph, certify against all pairs, add violating pairs, repeat.
 
     ``edge_cost(rows, cols)`` gives the normalised costs of pairs;
-    ``scan(u, v, limit, thr)`` returns ``(rows, cols, violations, min_r,
-    collected)`` over the whole problem (:func:`._certify.dense_scan`);
-    ``assess_fn(col4row, u, v, min_r)`` returns ``(bound, total, ok)``
-    (:func:`._certify.assess`); ``expand(rows, kk)`` the keys of the rows'
+    ``scan(u, v, col4row, limit, thr)`` returns the tuple of
+    :func:`._certify.scan_certificate` over the whole problem;
+    ``assess_fn(col4row, v, scan_out)`` the :class:`._certify.Certificate`
+    it gives; ``expand(rows, kk)`` the keys of the rows'
     ``kk`` cheapest pairs. Returns ``(col4row, u, v)``, or None (the caller
     falls back to an exact dense solve; ``stats.reason`` says why), also as soon
     as the graph holds more than ``max_edges`` pairs (the optimum is not local:
@@ -640,18 +694,20 @@ def _solve_loop(n, m, keys, edge_cost, scan, assess_fn, tol, max_rounds, stats, 
             keys = np.concatenate([keys, extra])
             continue
         limit = max(128 * n, 1024)
-        vi, vj, cnt, min_r, got = scan(u, v, limit, margin)
-        if got > limit and margin > -tol:
-            vi, vj, cnt, min_r, got = scan(u, v, limit, -tol)
-        bound, total, ok = assess_fn(col4row, u, v, min_r)
+        out = scan(u, v, col4row, limit, margin)
+        if out[4] > limit and margin > -tol:
+            out = scan(u, v, col4row, limit, -tol)
+        vi, vj, cnt, min_r = out[:4]
+        cert = assess_fn(col4row, v, out)
         stats.violations.append(int(cnt))
-        stats.bound, stats.total = bound, total
-        if ok:
+        stats.cert = cert
+        stats.bound, stats.total = cert.bound, cert.reduced_total
+        if cert.ok:
             stats.certified = True
             return col4row, u, v
         if cnt == 0:
-            stats.reason = (f"certificate bound {bound:.3g} above {CERT_RTOL:g} x "
-                            f"max(scale, total) with no violated pair left")
+            stats.reason = (f"certificate bound {cert.bound:.3g} above the tolerance "
+                            f"{cert.tolerance:.3g} with no violated pair left")
             return None
         # more violated pairs than kept (the duals of sparsely connected columns can be
         # far off at first): the kept ones are added and the next round sees the rest;
@@ -665,40 +721,44 @@ def _solve_loop(n, m, keys, edge_cost, scan, assess_fn, tol, max_rounds, stats, 
     return None
 
 
-def exact_dense(prob):
-    """Exact dense fallback on a Normalised problem: (col4row, u, v), certified."""
-    from ._dense import dense_arr, dense_sap
+def exact_dense(prob, groups=None):
+    """The exact dense solver on a Normalised problem: ``(col4row, u, v)``.
+
+    Rows that come in groups of identical rows (``groups`` from
+    :func:`._dense.row_groups`, found here when the greedy zero matching leaves
+    work and row minima repeat) are solved as one source each
+    (:func:`._dense.group_sap`); otherwise augmenting row reduction and shortest
+    augmenting paths (:func:`._dense.dense_arr`, :func:`._dense.dense_sap`).
+    """
+    from ._dense import (
+        ARR_PASSES,
+        GROUP_MIN_FREE,
+        GROUP_MIN_ROWS,
+        dense_arr,
+        dense_sap,
+        grouped_dense,
+        repeated_minima,
+        row_groups,
+    )
 
     n, m = prob.shape
+    if groups is None and n - prob.matched > GROUP_MIN_FREE * n and n >= GROUP_MIN_ROWS and \
+            repeated_minima(prob.u0):
+        groups = row_groups(prob)
+    if groups is not None:
+        out = grouped_dense(prob, groups)
+        if out is not None:
+            return out
     u = np.zeros(n)
     v = np.zeros(m)
     col4row = prob.col4row.copy()
     row4col = prob.row4col.copy()
-    args = (prob.a, prob.sp, prob.u0, prob.v0, prob.sigma, u, v, col4row, row4col)
-    dense_arr(*args, 2)
+    args = (*prob.lazy(), u, v, col4row, row4col)
+    dense_arr(*args, ARR_PASSES)
     bad = dense_sap(*args)
     if bad >= 0:  # pragma: no cover - feasibility was checked by normalise
         raise SolverError("no full matching (the feasibility check should have caught this)")
     return col4row, u, v
-
-
-def certify_dense(prob, col4row, u, v):
-    """``(bound, total, ok)`` for an assignment of a Normalised problem, scanning all pairs.
-
-    ``col4row`` and ``u`` may be padded with dummy rows of cost 0 (length
-    ``m``, :func:`._dense.repair`): then the padded square problem is
-    certified, whose optimum is the rectangular one.
-    """
-    n, m = prob.shape
-    min_r = dense_scan(prob.a, prob.sp, prob.u0, prob.v0, prob.sigma, u[:n], v, -_INF, 1, _INF)[3]
-    b, r = matched_reduced(prob, col4row[:n], u[:n], v)
-    if col4row.size > n:
-        ud = u[n:]
-        min_r = min(min_r, float(-ud.max() - v.max()))
-        rd = -ud - v[col4row[n:]]
-        return assess(m, m, np.concatenate([b, np.zeros(m - n)]), np.concatenate([r, rd]), v,
-                      col4row, min_r, prob.bmax)
-    return assess(n, m, b, r, v, col4row, min_r, prob.bmax)
 
 
 def first_graph(prob, k):
@@ -735,12 +795,11 @@ def solve_dense_sparse(prob, k=16, max_rounds=10, keys=None, max_edges=None, fal
     def edge_cost(rows, cols):
         return edge_cost_dense(a, sp, u0, v0, sigma, rows, cols)
 
-    def scan(u, v, limit, thr):
-        return dense_scan(a, sp, u0, v0, sigma, u, v, thr, limit, tol)
+    def scan(u, v, col4row, limit, thr):
+        return scan_certificate(a, sp, u0, v0, sigma, u, v, col4row, thr, limit, tol)
 
-    def assess_fn(col4row, u, v, min_r):
-        b, r = matched_reduced(prob, col4row, u, v)
-        return assess(n, m, b, r, v, col4row, min_r, prob.bmax)
+    def assess_fn(col4row, v, out):
+        return decide(out[5], out[6], out[7], out[8], out[9], sigma, sp, "float64")
 
     def expand(tr, kk):
         nb, _ = knn_dense(a, sp, u0, v0, sigma, np.asarray(tr, np.int64), kk, 0)
@@ -752,8 +811,8 @@ def solve_dense_sparse(prob, k=16, max_rounds=10, keys=None, max_edges=None, fal
     if res is None:
         stats.fallback = True
         col4row, u, v = (fallback or exact_dense)(prob)
-        stats.bound, stats.total, stats.certified = certify_dense(prob, col4row, u, v)
-        return col4row[:n], u, v, stats
+        stats.cert = None
+        return col4row, u, v, stats
     col4row, u, v = res
     return col4row, u, v, stats
 
@@ -787,7 +846,7 @@ def deficiency(n, m, keys):
 
 
 def solve_points_sparse(p, g, squared=False, k=None, max_rounds=10, local_only=False,
-                        max_edges=None, fallback=None):
+                        max_edges=None, fallback=None, check_size=None):
     """Optimal assignment of points ``p`` (n, d) to points ``g`` (m, d), n <= m.
 
     Cost ``|p_i - g_j|`` (or squared), computed from centred, power-of-two
@@ -832,12 +891,12 @@ def solve_points_sparse(p, g, squared=False, k=None, max_rounds=10, local_only=F
         return edge_cost_points(ps, gs, squared, np.asarray(rows, np.int64),
                                 np.asarray(cols, np.int64))
 
-    def scan(u, v, limit, thr):
-        return points_scan(ps, gs, squared, u, v, thr, limit, tol)
+    def scan(u, v, col4row, limit, thr):
+        return points_scan(ps, gs, squared, u, v, col4row, thr, limit, tol)
 
-    def assess_fn(col4row, u, v, min_r):
-        b = edge_cost(np.arange(n), col4row)
-        return assess(n, m, b, b - u - v[col4row], v, col4row, min_r, bmax)
+    def assess_fn(col4row, v, out):
+        return decide(out[5], out[6], out[7], out[8], out[9], 1.0, 1.0, "float64",
+                      floor_weight(True))
 
     def expand(tr, kk):
         _, nb = tree.query(ps[tr], k=kk)
@@ -851,9 +910,18 @@ def solve_points_sparse(p, g, squared=False, k=None, max_rounds=10, local_only=F
         from ._normalize import normalise
 
         stats.fallback = True
+        if check_size is not None:
+            check_size()
         prob = normalise(cdist(ps, gs, "sqeuclidean" if squared else "euclidean"))
         col4row, u, v = (fallback or exact_dense)(prob)
-        stats.bound, stats.total, stats.certified = certify_dense(prob, col4row, u, v)
+        cert = certify(prob, col4row, u, v)
+        if not cert.ok:
+            from ._exact import refine
+
+            col4row, cert, _ = refine(prob, col4row)
+        stats.cert = cert
+        stats.certified = cert.ok
+        stats.bound, stats.total = cert.bound, cert.reduced_total
         return col4row[:n], None, None, stats, scale
     col4row, u, v = res
     return col4row, u, v, stats, scale

@@ -15,9 +15,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._results import ArraySpec, ResultRecord, axes_for, frozen
-from .._validation import as_positions, check_choice, check_positive, describe
+from .._validation import as_positions, check_bool, check_choice, check_positive, describe
 from ..errors import DisconnectedGraphError, InvalidParameterError, ShapeMismatchError
-from ._lsap import AUTO_SPARSE_MIN, linear_sum_assignment, solve_lsap
+from ._lsap import (
+    AUTO_SPARSE_MIN,
+    LP_BYTES_PER_PAIR,
+    _check_memory,
+    linear_sum_assignment,
+    solve_lsap,
+)
 
 __all__ = ["AssignmentResult", "assign", "permute_formation", "cost_matrix", "COSTS",
            "OBJECTIVES", "VEHICLE_METHODS"]
@@ -70,6 +76,10 @@ class AssignmentResult(ResultRecord):
         The fast path (sparse candidates) could not certify and an exact dense
         solve produced the answer; ``fallback_reason`` says why.
     fallback_reason : str
+    verification : str
+        How the certificate evaluated the reduced costs (``"float64"``,
+        ``"compensated"``, ``"rational"``; ``"exact"`` for the sorted matching on a
+        line; ``"none"`` when not certified), see :class:`LSAPResult`.
     """
 
     slot_of: np.ndarray
@@ -88,6 +98,7 @@ class AssignmentResult(ResultRecord):
     gap_bound: float = float("nan")
     fallback: bool = False
     fallback_reason: str = ""
+    verification: str = "none"
 
     ARRAYS = {"slot_of": ArraySpec("int64", ("N",)), "trips": ArraySpec("float64", ("N",)),
               "learn_rounds": ArraySpec("int64", ("N",))}
@@ -104,7 +115,7 @@ class AssignmentResult(ResultRecord):
     # -- result protocol --------------------------------------------------------------
     def _record(self) -> dict:
         return {"slot_of": self.slot_of, "trips": self.trips, "learn_rounds": self.learn_rounds,
-                **{k: getattr(self, k) for k in self._TYPES}}
+                **{k: getattr(self, k) for k in self._TYPES}, "verification": self.verification}
 
     @classmethod
     def _from_record(cls, record: dict, reader) -> AssignmentResult:
@@ -114,6 +125,9 @@ class AssignmentResult(ResultRecord):
         from ._records import check_matching
 
         vals = {k: reader.field(record, k, t) for k, t in cls._TYPES.items()}
+        # added later: files written before it load with the default
+        vals["verification"] = reader.field(record, "verification", str) \
+            if "verification" in record else "none"
         if vals["cost"] not in COSTS or vals["objective"] not in OBJECTIVES:
             raise reader.error(f"cost={vals['cost']!r}, objective={vals['objective']!r}: "
                                f"expected one of {COSTS} and of {OBJECTIVES}")
@@ -281,7 +295,7 @@ def _adjacency(n, graph):
 
 def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", known=None,
            graph=None, method: str = "auto", solver: str | None = None,
-           eps: float | None = None) -> AssignmentResult:
+           eps: float | None = None, *, allow_large: bool = False) -> AssignmentResult:
     """Assign each vehicle a formation slot ([P] eqs 51-56).
 
     Parameters
@@ -315,6 +329,11 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
         cvxpy solver for ``method="lp"``.
     eps : float, optional
         Bid increment of ``method="distributed"`` (or final epsilon of ``"auction"``).
+    allow_large : bool, keyword-only
+        Build the dense ``N x M`` cost matrix (and solve) even when the estimated
+        memory exceeds :data:`optform.assignment.MEMORY_LIMIT`; otherwise
+        :class:`~optform.errors.SizeLimitError` names the estimate (``"auto"`` and
+        ``"sparse"`` build it only if the candidate graphs fail).
 
     Returns
     -------
@@ -335,17 +354,30 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
         raise ShapeMismatchError(f"slots has {m} rows: expected at least one per vehicle ({n})")
     if eps is not None:
         check_positive("eps", eps)
+    allow_large = check_bool("allow_large", allow_large)
+    dense_always = method not in ("auto", "sparse") or (objective == "sum" and method == "auto"
+                                                        and n < AUTO_SPARSE_MIN)
+
+    def check_dense(what="the dense cost matrix"):
+        _check_memory({f"{what} ({n} x {m} float64)": 8.0 * n * m,
+                       **({"the LP": LP_BYTES_PER_PAIR * float(n) * m} if method == "lp"
+                          else {})},
+                      f"assign(method={method!r}) of {n} vehicles to {m} slots", allow_large)
+
+    if dense_always:
+        check_dense()
     learn, adj = _learn_rounds(n, known, graph)
     stats: dict = {"slots": m}
     messages = gap = None
     squared = cost == "sqeuclidean"
     used = method
     certified, gap_bound, fallback, reason = False, float("nan"), False, ""
+    verification = "none"
     line = p.shape[1] == 1 and n == m
     if n == 0:
         col4row = np.empty(0, np.int64)
         used = "none"
-        certified, gap_bound = True, 0.0
+        certified, gap_bound, verification = True, 0.0, "exact"
     elif objective == "bottleneck":
         from ._bottleneck import bottleneck_matrix, bottleneck_points, sorted_matching_1d
 
@@ -357,19 +389,21 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
         if line and method == "auto":
             col4row = sorted_matching_1d(p[:, 0], g[:, 0])
             used = "sorted"
-            certified, gap_bound = True, 0.0
+            certified, gap_bound, verification = True, 0.0, "exact"
         elif method in ("auto", "sparse"):
             col4row, t, info = bottleneck_points(p, g, squared)
             stats.update(info)
             used = "bottleneck"
-            certified, gap_bound = True, float(info["tiebreak_gap_bound"])
+            certified, gap_bound = info["tiebreak_certified"], float(info["tiebreak_gap_bound"])
+            verification = "float64"
         else:
             c = _costs(p, g, cost)
             d = c if not squared else np.sqrt(c)
             col4row, t, info = bottleneck_matrix(d, tiebreak=c)
             stats.update(info)
             used = "bottleneck"
-            certified, gap_bound = True, float(info["tiebreak_gap_bound"])
+            certified, gap_bound = info["tiebreak_certified"], float(info["tiebreak_gap_bound"])
+            verification = "float64"
     elif method == "distributed":
         from ._distributed import distributed_auction
 
@@ -386,7 +420,7 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
 
         col4row = sorted_matching_1d(p[:, 0], g[:, 0])
         used = "sorted"
-        certified, gap_bound = True, 0.0
+        certified, gap_bound, verification = True, 0.0, "exact"
     else:
         res = None
         if method == "sparse" or (method == "auto" and n >= AUTO_SPARSE_MIN):
@@ -396,7 +430,8 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
             res = solve_points_sparse(
                 p, g, squared=squared, local_only=method == "auto",
                 max_edges=EDGES_PER_ROW[method] * n,
-                fallback=_auction_fallback if method == "auto" and n == m else None)
+                fallback=_auction_fallback if method == "auto" and n == m else None,
+                check_size=lambda: check_dense("the dense fallback's cost matrix"))
         if res is not None:
             col4row, _, _, st, scale = res
             stats.update(st.to_dict())
@@ -406,6 +441,7 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
             unit = scale * scale if squared else scale
             gap_bound = st.bound / unit if certified else float("nan")
             fallback, reason = st.fallback, st.reason
+            verification = st.cert.verification if certified and st.cert else "none"
         else:
             if method == "auction" and eps is not None:
                 from ._auction import auction_assignment
@@ -417,11 +453,14 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
             else:
                 if method == "auto" and n >= AUTO_SPARSE_MIN:
                     stats["knn_full_matching"] = False
-                lres = solve_lsap(_costs(p, g, cost), method=method, solver=solver)
+                    check_dense()
+                lres = solve_lsap(_costs(p, g, cost), method=method, solver=solver,
+                                  allow_large=allow_large)
                 col4row = lres.col_ind
                 used = lres.method
                 certified, gap_bound = lres.certified, lres.gap_bound
                 fallback, reason = lres.fallback, lres.reason
+                verification = lres.verification
                 stats.update(lres.stats)
     col4row = np.asarray(col4row, np.int64)
     diff = p - g[col4row]
@@ -432,7 +471,7 @@ def assign(positions, slots, cost: str = "euclidean", objective: str = "sum", kn
         longest=float(trips.max(initial=0.0)), trips=trips, cost=cost, objective=objective,
         method=used, learn_rounds=learn, messages=messages, gap=gap, stats=stats,
         certified=bool(certified), gap_bound=float(gap_bound), fallback=bool(fallback),
-        fallback_reason=reason,
+        fallback_reason=reason, verification=verification,
     )
 
 
