@@ -257,27 +257,72 @@ class IndividualPeriods(SampledModel):
         return _timetable(tp, to, unit, n, horizon)
 
 
+class _Phased:
+    """``describe()`` without a zero ``offset`` (files written before the phase existed
+    read the same)."""
+
+    def describe(self) -> dict:
+        out = CommunicationModel.describe(self)
+        if out.get("offset") == 0.0:
+            del out["offset"]
+        return out
+
+
 @dataclass(frozen=True)
-class CommonPeriod(SampledModel):
+class CommonPeriod(_Phased, SampledModel):
     """Every vehicle surfaces together every ``period`` ([P] Fig 1, ``tau = 0.3``):
-    a zero-order hold, ``e_{k+1} = (I - tau K M) e_k``."""
+    a zero-order hold, ``e_{k+1} = (I - tau K M) e_k``.
+
+    Parameters
+    ----------
+    period : float > 0
+        Surfacing interval (s).
+    offset : float in [0, period)
+        Phase (s): after the deployment surfacing at ``t = 0`` every vehicle surfaces at
+        ``offset + k period``, ``k >= 0`` (default 0: at ``k period``). Every interval is
+        at most ``period``, so the stability bound ``period < tau*`` holds whatever the
+        phase; what the phase changes is where the surfacings fall against events of the
+        mission (the turns of a path).
+    """
 
     period: float = 1.0
+    offset: float = 0.0
     name = "periodic"
 
     def __post_init__(self):
         check_bool("extrapolate", self.extrapolate)
         object.__setattr__(self, "period", check_positive("period", self.period))
+        object.__setattr__(self, "offset", _check_offset(self.offset, self.period))
 
     def schedule(self, state, surfaced, t):
-        k = np.rint(t / self.period)
-        return Schedule(surfaced, np.full(surfaced.size, (k + 1) * self.period))
+        if t < self.offset * (1 - 1e-12):
+            return Schedule(surfaced, np.full(surfaced.size, self.offset))
+        k = np.rint((t - self.offset) / self.period)
+        return Schedule(surfaced, np.full(surfaced.size, self.offset + (k + 1) * self.period))
 
     def fixed_schedule(self, n, horizon):
-        steps = int(np.floor(horizon / self.period * (1 + 1e-15) + 1e-9))
-        ticks = np.repeat(np.arange(steps + 1, dtype=float), n)
-        veh = np.tile(np.arange(n, dtype=np.int64), steps + 1)
-        return ticks * self.period, veh
+        times = _phased_grid(self.period, self.offset, horizon)
+        ticks = np.repeat(times, n)
+        veh = np.tile(np.arange(n, dtype=np.int64), times.size)
+        return ticks, veh
+
+
+def _check_offset(offset, period) -> float:
+    """A phase in ``[0, period)`` (s)."""
+    off = check_nonnegative("offset", offset)
+    if off >= period:
+        raise InvalidParameterError(
+            f"offset={describe(offset)} is invalid for period={period!r}: expected "
+            "0 <= offset < period (the phase of the schedule, s)")
+    return off
+
+
+def _phased_grid(period: float, offset: float, upto: float) -> np.ndarray:
+    """``0`` and every ``offset + k period <= upto`` (``k >= 0``; each time computed by one
+    multiplication, so that no error accumulates)."""
+    steps = int(np.floor((upto - offset) / period * (1 + 1e-15) + 1e-9))
+    grid = offset + np.arange(max(steps, -1) + 1, dtype=float) * period
+    return grid if offset == 0.0 else np.r_[0.0, grid]
 
 
 #: times closer than this (relative to ``max(1, t)``) are one surfacing time
@@ -285,7 +330,7 @@ _SAME_TIME = 1e-9
 
 
 @dataclass(frozen=True)
-class PeriodicWithBreaks(SampledModel):
+class PeriodicWithBreaks(_Phased, SampledModel):
     """A common period that also surfaces at known times: ``k * period`` and every time in
     ``breaks`` (every vehicle together; a state-independent timetable, run in the
     compiled kernel).
@@ -309,6 +354,8 @@ class PeriodicWithBreaks(SampledModel):
     breaks : sequence of float >= 0
         Extra surfacing times (s); sorted and de-duplicated, ``0`` dropped (everybody
         surfaces at the deployment anyway).
+    offset : float in [0, period)
+        Phase of the periodic part (s), as in :class:`CommonPeriod`: ``offset + k period``.
 
     Examples
     --------
@@ -320,10 +367,12 @@ class PeriodicWithBreaks(SampledModel):
 
     period: float = 1.0
     breaks: tuple = ()
+    offset: float = 0.0
     name = "periodic_breaks"
 
     def __post_init__(self):
         object.__setattr__(self, "period", check_positive("period", self.period))
+        object.__setattr__(self, "offset", _check_offset(self.offset, self.period))
         if isinstance(self.breaks, str | bytes) or np.ndim(self.breaks) != 1:
             raise InvalidParameterError(
                 f"breaks={describe(self.breaks)} is invalid: expected a sequence of times (s)")
@@ -331,7 +380,9 @@ class PeriodicWithBreaks(SampledModel):
         for k, b in enumerate(arr):
             check_nonnegative(f"breaks[{k}]", b)
         arr = np.unique(arr[arr > 0])
-        object.__setattr__(self, "breaks", tuple(float(b) for b in arr))
+        keep = [float(b) for k, b in enumerate(arr)  # breaks closer than _SAME_TIME are one
+                if k == 0 or b - arr[k - 1] > _SAME_TIME * max(1.0, b)]
+        object.__setattr__(self, "breaks", tuple(keep))
 
     @classmethod
     def for_path(cls, period: float, path, horizon: float, **kwargs) -> PeriodicWithBreaks:
@@ -343,8 +394,7 @@ class PeriodicWithBreaks(SampledModel):
     def _merged(self, upto: float) -> np.ndarray:
         """Every surfacing time in ``[0, upto]`` (sorted; breaks replace periodic times
         that coincide with them)."""
-        steps = int(np.floor(upto / self.period * (1 + 1e-15) + 1e-9))
-        grid = np.arange(steps + 1, dtype=float) * self.period
+        grid = _phased_grid(self.period, self.offset, upto)
         brk = np.asarray(self.breaks, dtype=float)
         brk = brk[brk <= upto * (1 + 1e-15)]
         if brk.size:
@@ -356,10 +406,10 @@ class PeriodicWithBreaks(SampledModel):
 
     def schedule(self, state, surfaced, t):
         t = float(t)
-        k = np.floor(t / self.period + 1e-9)
-        nxt = (k + 1) * self.period
+        k = np.floor((t - self.offset) / self.period + 1e-9)  # -1 before the first
+        nxt = self.offset + (k + 1) * self.period
         if nxt <= t + _SAME_TIME * max(1.0, t):
-            nxt = (k + 2) * self.period
+            nxt = self.offset + (k + 2) * self.period
         brk = np.asarray(self.breaks, dtype=float)
         later = brk[brk > t + _SAME_TIME * max(1.0, t)]
         if later.size and later[0] <= nxt + _SAME_TIME * max(1.0, nxt):
