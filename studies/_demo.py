@@ -1,59 +1,39 @@
-"""``optform demo``: the paper's headline scenario ([P] Fig 16) end to end.
+"""``optform demo``: the paper's headline scenario ([P] Fig 16) end to end, with the
+communication saving stated as a front.
 
-Four vehicles take a diamond that moves along a sawtooth path ([P] 5):
+Four vehicles take a diamond of radius R = 2 m that moves along a sawtooth path
+([P] 5; 15 s legs, ring graph, displacement law, K = 0.5):
 
-1. optimal slot assignment at t = 0 ([P] eqs 51-56; squared-distance cost, so
-   the assignment is unique and paths do not cross);
-2. self-triggered kinematic references: the displacement law with feed-forward
-   of the path velocity and the z-drift rule with a dead band
-   (``ZDrift(sigma=0.5, epsilon=EPSILON)``, default clamp: no tau_min, no tau_max,
-   surfacing at the path's known turns);
-3. unicycles (speed in [0, 1.5] m/s, |omega| <= 1 rad/s) chasing the references
-   with the Kanayama law.
+1. optimal slot assignment at t = 0 ([P] eqs 51-56; squared-distance cost);
+2. fronts of surfacings against error (:func:`optform.analysis.compare_schedules`):
+   every rule of :mod:`optform.comm` over its documented parameter grid (sigma, the
+   dead band epsilon, kappa for the promise rule), the common period over its periods
+   (worst over 8 phase offsets), and the oracle when one is registered, all under one
+   information model (``INFORMATION_MODEL``: held velocity, every scheme surfaces at the
+   turns); every rule point's verdict from :func:`optform.analysis.certify_trigger`;
+3. the same fronts on two scenario classes where activity is uneven: one vehicle
+   displaced by R from a converged formation, and a formation that holds still for 25 s
+   after each 15 s leg (:class:`optform.formation.Waypoints`). Under an information
+   model in which every scheme surfaces at the turns (or knows the plan), a path enters
+   the error dynamics only through its break times: holding still changes the fronts
+   only by the breaks it removes;
+4. unicycles (speed in [0, 1.5] m/s, |omega| <= 1 rad/s, Kanayama law) chasing the
+   references of the headline rule at the design precision (its certified front point
+   nearest 1 % of R).
 
-The table is :func:`optform.analysis.compare_schedules` on [P]'s Fig 16 set-up
-(``headline_scenario``, unchanged): the rules of :mod:`optform.comm` (DFJ, its
-dynamic variant, the hub rule, the z-drift rule, each without and with the dead
-band ``EPSILON``, plus optform 0.1's demo rule), and for each rule the common
-period, the common period that also surfaces at the turns, and individual
-periods ``tau_i = s/(K M_ii)``, each tuned (scan + bisection) to the error that
-rule reached: the mean and the peak of ``|x - x_f|`` over [T/3, T], the peak
-covering every turn after the transient. Every rule's verdict comes from
-:func:`optform.analysis.certify_trigger`; every baseline's is a fact about the
-schedule (``tau < tau* = 2/(K lambda_max)``, exact).
+The headline (JSON ``headline``) is the best CERTIFIED rule that needs no listening:
+the median over the error range both fronts cover of (surfacings of the best schedule
+front) / (surfacings of the rule's certified front) at equal error, with the range of
+that ratio; the table adds its value at three named error levels (0.5 %, 1 % and 5 %
+of R) for every rule family and class.
 
-EPSILON is 0.02 m: 1 % of the diamond's radius (``EPSILON_FRACTION`` of
-:mod:`optform.analysis`; centimetre precision on a 2 m formation), not tuned to
-win; the demo reports the saving from 0.25 to 4 times it, and for sigma from 0.3
-to 0.9.
-
-What it shows (60 s run, the JSON holds every row): the dead-band z-drift rule
-(CERTIFIED: V never increases, idle vehicles keep |z_i| <= 2 epsilon) surfaces 127
-times; the best common period that is at least as precise (0.715 s, a period
-that divides the 15 s legs, so it surfaces at the turns by construction) needs
-332, 2.6x as many, the common period that surfaces at the turns 324 (2.55x), and
-no stable common period can surface fewer than N floor(T/tau*) = 300 times. Why:
-(1) a dead band: once every |z_i| <= epsilon the fleet is idle and stops
-surfacing, where a schedule surfaces for ever; (2) no tau_max, which the proof
-does not need: a vehicle stays down for a whole 15 s leg; (3) surfacing at the
-known turns: 12 of the 127 surfacings, and the idle fleet takes every turn with
-the exact feed-forward (without them it loses the formation at the first turn:
-error 20 m). Where triggering does not pay here: the rules without a dead band
-(DFJ 2853 surfacings with its listeners, the hub rule 1571, z-drift 538 against
-~350 for the common period: they keep correcting errors of 1e-5 m), the dynamic
-rule (397-406, against 316-324), DFJ with a dead band (412: each broadcast makes
-its neighbours listen, and under [P]'s premise a listener must surface), and the
-hub rule with a dead band (313 against 324-332, 1.06x): the one rule that needs
-no listening, and so the one that fits [P]'s premise that a submerged vehicle
-hears nothing. The z-drift rule needs its neighbours to surface with it when it
-triggers (they are counted): a channel that wakes them (e.g. acoustic) is
-assumed. optform 0.1's demo rule (z-drift with the auto clamp, no surfacing at
-the turns) surfaced 425 times against 316: its tau_max and tau_min keep it
-surfacing after convergence, and tau_min > 0 voids its certificate (UNKNOWN).
+What it shows (60 s, this version; the JSON holds every number): see ``headline_text``
+in the output; the measured result is stated in the README.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
@@ -62,15 +42,8 @@ import warnings
 import numpy as np
 
 import optform
-from optform.analysis import (
-    EPSILON_FRACTION,
-    CommonPeriodFamily,
-    PeriodicWithBreaksFamily,
-    compare_schedules,
-    default_rules,
-)
-from optform.comm import Clamp, PeriodicWithBreaks, ZDrift
-from optform.formation import Formation, Sawtooth, diamond
+from optform.analysis import EPSILON_FRACTION, compare_schedules
+from optform.formation import Formation, Sawtooth, Waypoints, diamond
 from optform.graphs import ring
 from optform.sim import loops_cached, precompile
 
@@ -78,23 +51,26 @@ from ._common import plt, prepare_out, write_outputs
 
 GAIN = 0.5
 RADIUS = 2.0
-#: the dead band (m): EPSILON_FRACTION (1 %) of the diamond's radius
+#: the design dead band (m): EPSILON_FRACTION (1 %) of the diamond's radius
 EPSILON = EPSILON_FRACTION * RADIUS
-#: the rule whose references the unicycles chase
-DEMO_RULE = ZDrift(sigma=0.5, epsilon=EPSILON)
-#: optform 0.1's demo rule: mu = sigma^2 = 0.5, auto clamp, no surfacing at the turns
-OLD_DEMO_RULE = ZDrift(sigma=0.5 ** 0.5, clamp=Clamp("auto", "auto", at_path_breaks=False))
 PATH = Sawtooth(speed=0.5, amplitude=4.0, leg=15.0)
+#: the sawtooth's corners visited at the sawtooth's speed (15 s legs), holding still 25 s
+#: at each: breaks at 15, 40, 55 s (the sawtooth's at 15, 30, 45, 60 s)
+DWELL_PATH = Waypoints(points=((0.0, 0.0), (7.5, 4.0), (15.0, 0.0), (22.5, 4.0)),
+                       speed=float(np.hypot(7.5, 4.0) / 15.0), dwell=25.0)
+#: every scheme under one information model (``"plan"`` once vehicles can apply the plan)
+INFORMATION_MODEL = "turns"
 #: assumed time a vehicle spends at the surface per surfacing (s)
 SURFACE_TIME = 0.1
 VEHICLES = {"s_min": 0.0, "s_max": 1.5, "omega_max": 1.0, "dt": 0.02,
             "controller": {"kind": "kanayama"}, "offset": [-0.5, -0.5]}
-#: certify_trigger's Monte Carlo for the verdicts (seeded)
-CERTIFY_OPTIONS = {"trials": 20, "horizon": 30.0, "rng": 0}
-#: the dead bands (multiples of EPSILON) and margins of the sensitivity lines
-EPSILON_FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0)
-SIGMAS = (0.3, 0.5, 0.7, 0.9)
-NO_BREAKS_LABEL = "zdrift eps, no breaks"
+#: certify_trigger's options for every rule point: its proof decides; 4 seeded Monte
+#: Carlo runs per point try to falsify it (some 600 over the grid)
+CERTIFY_OPTIONS = {"trials": 4, "horizon": 30.0, "rng": 0}
+#: the scenario classes: name -> builder(horizon)
+CLASSES = ("uniform transient ([P] Fig 16)", "one vehicle displaced by R",
+           "holds still 25 s after each 15 s leg")
+HEADLINE_CLASS = CLASSES[0]
 
 
 def headline_scenario(horizon: float, communication=None, vehicles=None) -> optform.Scenario:
@@ -103,71 +79,76 @@ def headline_scenario(horizon: float, communication=None, vehicles=None) -> optf
     return optform.Scenario(
         topology=ring(4), formation=Formation(diamond(RADIUS), PATH),
         initial=rng.uniform(-5, 5, (4, 2)) + [-3.0, -3.0], law="displacement", gain=GAIN,
-        communication=communication or DEMO_RULE, horizon=horizon,
+        communication=communication or optform.comm.HubPromise(), horizon=horizon,
         samples=int(horizon * 10) + 1, seed=16, name="demo_fig16",
         assignment={"cost": "sqeuclidean"}, vehicles=vehicles)
 
 
+def displaced_scenario(horizon: float) -> optform.Scenario:
+    """The same formation and path, every vehicle in its slot except vehicle 1,
+    displaced by R along x: activity concentrated on one vehicle and its neighbours."""
+    form = Formation(diamond(RADIUS), PATH)
+    x0 = form.positions(0.0).copy()
+    x0[0, 0] += RADIUS
+    return optform.Scenario(topology=ring(4), formation=form, initial=x0, gain=GAIN,
+                            horizon=horizon, samples=int(horizon * 10) + 1,
+                            name="demo_displaced")
+
+
+def dwell_scenario(horizon: float) -> optform.Scenario:
+    """[P] Fig 16's start (the same initial positions and assignment) on a path that holds
+    still for 25 s at each corner (:data:`DWELL_PATH`): activity uneven in time."""
+    base = headline_scenario(horizon)
+    return base.replace(formation=Formation(diamond(RADIUS), DWELL_PATH), name="demo_dwell")
+
+
+_BUILDERS = {CLASSES[0]: headline_scenario, CLASSES[1]: displaced_scenario,
+             CLASSES[2]: dwell_scenario}
+
+
+def class_scenario(name: str, horizon: float) -> optform.Scenario:
+    """The scenario of class ``name`` (:data:`CLASSES`)."""
+    return _BUILDERS[name](horizon)
+
+
 def _compile_set() -> list:
     """One short scenario per compiled loop the demo uses (the heaviest first)."""
-    from optform.comm import DFJ, CommonPeriod, DynamicDFJ, HubPromise, IndividualPeriods
+    from optform.comm import (
+        DFJ,
+        TRIGGER_RULES,
+        CommonPeriod,
+        DynamicDFJ,
+        HubPromise,
+        PeriodicWithBreaks,
+        ZDrift,
+    )
 
     models = [DFJ(), DynamicDFJ(), HubPromise(), ZDrift(), CommonPeriod(0.5),
-              PeriodicWithBreaks(0.5, breaks=(0.5,)), IndividualPeriods((0.5, 0.6, 0.7, 0.8))]
+              PeriodicWithBreaks(0.5, breaks=(0.5,))]
+    models += [TRIGGER_RULES.get(n)() for n in ("promise", "oracle") if n in TRIGGER_RULES]
     return [headline_scenario(1.0, communication=m) for m in models]
 
 
-def demo_rules(scenario) -> dict:
-    """The table's rules: :func:`optform.analysis.default_rules` (dead band
-    EPSILON) and optform 0.1's demo rule."""
-    rules = default_rules(scenario, epsilon=EPSILON)
-    rules["zdrift 0.1 demo rule"] = OLD_DEMO_RULE
-    return rules
+def comparison(name: str, horizon: float, verdicts: dict | None = None, executor=None):
+    """The fronts of one scenario class (verdicts shared through ``verdicts``)."""
+    return compare_schedules(class_scenario(name, horizon), certify_options=CERTIFY_OPTIONS,
+                             information_model=INFORMATION_MODEL, verdicts=verdicts,
+                             executor=executor)
 
 
-def comparison(horizon: float, progress: bool = False):
-    """The demo's table: every rule against the baselines tuned to its error."""
-    sc = headline_scenario(horizon)
-    return compare_schedules(sc, rules=demo_rules(sc), certify_options=CERTIFY_OPTIONS,
-                             progress=progress)
+def design_point(cmp, family: str):
+    """The certified front point of ``family`` whose error is nearest (in log) to the
+    "1 % R" level, or None."""
+    front = cmp.front(family, certified=True)
+    if front.empty:
+        return None
+    level = cmp.levels["1 % R"]
+    k = int(np.argmin([abs(math.log(e / level)) for e in front.errors]))
+    return cmp.row(front.labels[k])
 
 
-def _factor(cmp, label, family):
-    for b in cmp.baselines_for(label):
-        if b.family == family and b.meets:
-            return b.surfacings / max(cmp.row(label).surfacings, 1), b.surfacings
-    return None, None
-
-
-def sensitivity(horizon: float) -> dict:
-    """The headline's dependence on the dead band and on sigma: the z-drift rule and the
-    hub rule (no listening) against the common period and the common period + turns,
-    each tuned to the rule's error (verdicts: see the table; the parameters do not
-    change them)."""
-    sc = headline_scenario(horizon)
-    fams = [CommonPeriodFamily(), PeriodicWithBreaksFamily()]
-    rules = {}
-    for f in EPSILON_FACTORS:
-        eps = f * EPSILON
-        rules[f"zdrift eps={eps:.3g}"] = ZDrift(sigma=0.5, epsilon=eps)
-        rules[f"hub eps={eps:.3g}"] = optform.comm.HubPromise(sigma=0.5, epsilon=eps)
-    for sig in SIGMAS:
-        rules[f"zdrift sigma={sig:g} eps={EPSILON:.3g}"] = ZDrift(sigma=sig, epsilon=EPSILON)
-    rules[NO_BREAKS_LABEL] = ZDrift(sigma=0.5, epsilon=EPSILON,
-                                           clamp=Clamp(at_path_breaks=False))
-    cmp = compare_schedules(sc, rules=rules, baselines=fams, certify=False, keep_results=False)
-    out = []
-    for label in rules:
-        r = cmp.row(label)
-        fc, nc = _factor(cmp, label, fams[0].label)
-        fb, nb = _factor(cmp, label, fams[1].label)
-        out.append({"rule": label, "surfacings": r.surfacings, "mean_error": r.mean_error,
-                    "peak_error": r.peak_error, "common_period": nc, "factor_common": fc,
-                    "common_plus_breaks": nb, "factor_breaks": fb})
-    return {"rows": out, "criterion": cmp.criterion["text"]}
-
-
-def main(out_dir="optform-out/demo", quick: bool = False, as_json: bool = False) -> dict:
+def main(out_dir="optform-out/demo", quick: bool = False, as_json: bool = False,
+         executor=None) -> dict:
     out = prepare_out(out_dir)
     t0 = time.perf_counter()
     horizon = 30.0 if quick else 60.0
@@ -176,117 +157,238 @@ def main(out_dir="optform-out/demo", quick: bool = False, as_json: bool = False)
         # a fresh installation: compile the rules' event loops on every core at once
         log("[demo] first run: compiling the event loops in parallel (once per installation) ...")
         precompile(_compile_set(), workers=os.cpu_count())
-    log(f"[demo] self-triggered references + unicycles, {horizon:g} s ...")
+    verdicts: dict = {}
+    cmps = {}
+    for name in CLASSES:
+        log(f"[demo] fronts, {name}: every rule over its grid, the common period over its "
+            "periods and phases, verdicts from certify_trigger ...")
+        cmps[name] = comparison(name, horizon, verdicts, executor)
+    cmp = cmps[HEADLINE_CLASS]
+    head = cmp.headline()
+    point = design_point(cmp, head["rule"]) if head else None
+    rule = point.communication() if point else optform.comm.HubPromise(epsilon=EPSILON)
+    log(f"[demo] unicycles on the references of {point.label if point else rule} ...")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optform.errors.OptformWarning)
-        res = optform.simulate(headline_scenario(horizon, vehicles=VEHICLES), progress=False)
-    log("[demo] every rule against the schedules tuned to its error, verdicts from "
-        "certify_trigger ...")
-    cmp = comparison(horizon)
-    log("[demo] sensitivity to the dead band and to sigma ...")
-    sens = sensitivity(horizon)
+        res = optform.simulate(headline_scenario(horizon, communication=rule, vehicles=VEHICLES),
+                               progress=False)
     trk = res.tracking
-    n = res.n
-    rows = {}
-    for r in cmp.rows:
-        d = r.to_dict()
-        # with SURFACE_TIME per surfacing; 0 when the surfacings need more time than there is
-        d["time_at_surface_s"] = r.surfacings * SURFACE_TIME
-        d["fraction_submerged"] = max(0.0, 1 - r.surfacings * SURFACE_TIME / (n * horizon))
-        rows[r.label] = d
-    head = cmp.headline()
-    demo_label = next(label for label, rule in demo_rules(headline_scenario(horizon)).items()
-                      if rule == DEMO_RULE)
     tracking = {
         "controller": type(trk.controller).__name__,
-        "references": demo_label,
+        "references": point.label if point else rule_text(rule),
         "final_tracking_error_m": np.asarray(trk.final_error()).tolist(),
         "peak_tracking_error_after_20s_m": np.asarray(trk.peak_error(after=20.0)).tolist(),
         "time_saturated_s": np.asarray(trk.time_saturated).tolist(),
         "limits_respected": bool(trk.limits_respected),
     }
-    # plots
-    fig, axes = plt.subplots(1, 3, figsize=(17, 4.8), layout="constrained")
-    trk.plot(ax=axes[0])
-    axes[0].set_title("unicycles (solid, triangles) chasing\nself-triggered references (dashed)")
-    turns = PATH.turn_times(horizon)
-    res.plot("error", ax=axes[1], turn_times=turns, label=f"self-triggered ({demo_label})",
-             color="k")
-    base = [b for b in cmp.baselines_for(demo_label) if b.meets]
-    for b in base:
-        if b.label in cmp.results:
-            cmp.results[b.label].plot("error", ax=axes[1],
-                                      label=f"{b.family} {b.parameter:.3f} s (tuned)",
-                                      linestyle="--")
-    axes[1].legend(fontsize=8)
-    axes[1].set_title("formation error of the references (turns dotted)")
-    res.plot("timeline", ax=axes[2])
-    axes[2].set_title("surfacings (self-triggered), colours as on the left")
-    fig2, ax2 = plt.subplots(figsize=(9, 0.3 * len(cmp.rows) + 1.8))
-    cmp.plot(ax=ax2)
-    ax2.set_title(f"[P] Fig 16: surfacings at equal error ({horizon:g} s)")
-    fig2.tight_layout()
-    fig2.savefig(out / "demo_savings.png", dpi=110, bbox_inches="tight")
-    plt.close(fig2)
+    fig = _overview(res, cmp, point, horizon)
+    figf = _fronts_figure(cmps, horizon)
+    figf.savefig(out / "demo_fronts.png", dpi=110, bbox_inches="tight")
+    plt.close(figf)
     gif = None
     try:
         gif = str(trk.save_gif(out / "demo_fig16.gif", duration=6.0 if quick else 10.0))
     except Exception as exc:  # noqa: BLE001 - the GIF is a convenience, the PNG the record
         log(f"[demo] GIF not written: {exc}")
-    verdict_text = _headline_text(cmp, head)
+    text = headline_text(cmp, head)
+    classes = {}
+    for name, c in cmps.items():
+        classes[name] = {
+            "scenario": c.scenario, "headline": c.headline(),
+            "savings": [s for s in c.savings() if s["against"] == "best schedule"],
+            "fronts": c.fronts(),
+            "comparison_file": str(c.save(out / f"demo_comparison_{_slug(name)}.json"))}
     numbers = write_outputs("demo", out, {
-        "scenario": "[P] Fig 16: diamond N = 4 on a sawtooth path",
-        "surface_time_assumed_s": SURFACE_TIME, "epsilon_m": EPSILON,
-        "criterion": cmp.criterion, "tuning": cmp.tuning,
+        "scenario": "[P] Fig 16: diamond N = 4 (R = 2 m) on a sawtooth path",
+        "information_model": cmp.information_model, "criterion": cmp.criterion,
+        "levels": cmp.levels, "grid": cmp.grid, "epsilon_m": EPSILON,
+        "surface_time_assumed_s": SURFACE_TIME,
         "lower_bound_common_period": cmp.lower_bound,
-        "runs": rows, "savings": cmp.savings(), "headline": head,
-        "headline_text": verdict_text, "sensitivity": sens, "tracking": tracking, "gif": gif,
-        "savings_png": str(out / "demo_savings.png"),
-        "comparison_file": str(cmp.save(out / "demo_comparison.json")),
+        "headline": head, "headline_text": text,
+        "fronts": cmp.fronts(), "savings": [s for s in cmp.savings()
+                                             if s["against"] == "best schedule"],
+        "classes": classes, "tracking": tracking, "gif": gif,
+        "fronts_png": str(out / "demo_fronts.png"),
+        "comparison_file": classes[HEADLINE_CLASS]["comparison_file"],
         "wall_time_s": time.perf_counter() - t0}, fig)
     if not as_json:
-        print(cmp.table())
+        print(savings_table(cmps))
         print()
-        print(verdict_text)
+        print(front_table(cmp, head))
         print()
-        print("sensitivity (surfacings of the rule; x = tuned common period / rule, "
-              "common period + turns / rule):")
-        for row in sens["rows"]:
-            fc = "-" if row["factor_common"] is None else f"{row['factor_common']:.2f}"
-            fb = "-" if row["factor_breaks"] is None else f"{row['factor_breaks']:.2f}"
-            line = (f"  {row['rule']:<28} {row['surfacings']:>6}  mean err "
-                    f"{row['mean_error']:.3g} m  x{fc}  x{fb}")
-            if row["rule"] == NO_BREAKS_LABEL:
-                line = (f"  {row['rule']:<28} {row['surfacings']:>6}  mean err "
-                        f"{row['mean_error']:.3g} m: the idle fleet misses the turns (no saving "
-                        "at that error)")
-            print(line)
-        print(f"unicycles ({tracking['controller']}) on the references of {demo_label}: final "
-              f"tracking error {np.round(tracking['final_tracking_error_m'], 4).tolist()} m, "
-              f"saturated {np.round(tracking['time_saturated_s'], 1).tolist()} s, limits "
-              f"respected: {tracking['limits_respected']}")
+        print(text)
+        print(f"unicycles ({tracking['controller']}) on the references of "
+              f"{tracking['references']}: final tracking error "
+              f"{np.round(tracking['final_tracking_error_m'], 4).tolist()} m, saturated "
+              f"{np.round(tracking['time_saturated_s'], 1).tolist()} s, limits respected: "
+              f"{tracking['limits_respected']}")
         print(f"plots, GIF and numbers in {out} ({time.perf_counter() - t0:.1f} s)")
     return numbers
 
 
-def _headline_text(cmp, head) -> str:
-    """The demo's conclusion, with its numbers (says so if no certified rule gets 2x)."""
-    lb = cmp.lower_bound["surfacings"]
+def rule_text(rule) -> str:
+    from optform.analysis import rule_label
+
+    return rule_label(rule)
+
+
+def _slug(name: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in name.split(" (")[0]).strip("_")
+
+
+# ------------------------------------------------------------------ text
+def savings_table(cmps: dict) -> str:
+    """Every class and rule family: the saving of its certified front against the best
+    schedule front, with units and a legend."""
+    first = next(iter(cmps.values()))
+    levels = first.levels
+    head = (f"{'class / rule family':<34}{'listens':>8}{'common e range (m)':>20}"
+            f"{'median':>8}{'min-max':>12}{'below':>7}"
+            + "".join(f"{'at ' + _level_name(k, v):>15}" for k, v in levels.items())
+            + f"{'/oracle':>9}")
+    lines = [f"saving x = surfacings of the best schedule front / of the rule's CERTIFIED "
+             "front at equal error (> 1: the rule needs fewer)",
+             f"information model: {first.information_model.get('text', '')}",
+             f"error e: {first.criterion.get('text', '')}", "", head, "-" * len(head)]
+    for name, cmp in cmps.items():
+        lines.append(name)
+        for s in cmp.savings():
+            if s["front"] != "certified" or s["against"] != "best schedule":
+                continue
+            rng = s["error_range"]
+            below = f"{100 * s['below_fraction']:.0f} %" if rng else "-"
+            lines.append(
+                f"  {s['rule'][:32]:<32}{_yes(s['listening']):>8}"
+                f"{(f'{rng[0]:.2g} - {rng[1]:.2g}' if rng else 'no overlap'):>20}"
+                f"{_x(s['median']):>8}"
+                f"{(_x(s['min']) + '-' + _x(s['max'])) if rng else '-':>12}"
+                f"{below:>7}"
+                + "".join(f"{_x(s['levels'].get(k)):>15}" for k in levels)
+                + f"{_x(s['oracle_ratio']):>9}")
+        for note in cmp.notes:
+            lines.append(f"  (left out: {note})")
+    r = first.scenario.get("radius")
+    lines += ["", "legend: listens = the rule needs its neighbours to surface with it at "
+              "every event; common e range = the errors both fronts reach (m); median, "
+              "min-max = of x over that range (log e); below = the part of the range "
+              "where the rule's front needs fewer surfacings; at <level> = x at that error "
+              f"(R = {r:g} m, the formation's radius; - outside the common range); /oracle = "
+              "surfacings of the rule / of the oracle at equal error (- without an oracle)"]
+    return "\n".join(lines)
+
+
+def front_table(cmp, head) -> str:
+    """The points on the headline rule's certified front and on the best schedule front."""
+    rows = []
+    fams = ([head["rule"]] if head else []) + ["best schedule"]
+    h = (f"{'front point':<44}{'surfacings':>11}{'broadcasts+listens':>20}{'error e (m)':>13}"
+         f"{'mean |e| (m)':>14}{'longest dive (s)':>18}  verdict")
+    rows += [f"fronts of {HEADLINE_CLASS}", h, "-" * len(h)]
+    for fam in fams:
+        fr = cmp.front(fam, certified=fam != "best schedule")
+        rows.append(f"{fam}{' (CERTIFIED points)' if fam != 'best schedule' else ''}:")
+        for lab in fr.labels:
+            r = cmp.row(lab)
+            rows.append(f"  {lab[:42]:<42}{r.surfacings:>11}{f'{r.broadcasts}+{r.listens}':>20}"
+                        f"{r.error:>13.3g}{r.mean_error:>14.3g}{r.max_interval:>18.2f}  "
+                        + (r.verdict if r.kind != "schedule" else f"{r.verdict} (schedule)"))
+    rows.append("longest dive: the longest time a vehicle stayed submerged; a schedule's "
+                "error e is the worst over its 8 phases, its surfacings the fewest")
+    return "\n".join(rows)
+
+
+def headline_text(cmp, head) -> str:
+    """The demo's conclusion, with its numbers (says so if the 2x target is not met)."""
     if head is None:
-        return "no CERTIFIED rule was matched by a tuned common period: see the table"
-    best = head["best_baseline"]
-    text = (f"{head['rule']} (CERTIFIED by certify_trigger) surfaces {head['surfacings']} "
-            f"times; the best common period at least as precise ({head['baseline_parameter']:.3f}"
-            f" s) needs {head['baseline_surfacings']}, {head['factor']:.2f}x as many; the best "
-            f"baseline of all ({best['family']}) {best['surfacings']}, {best['factor']:.2f}x; no "
-            f"stable common period surfaces fewer than N floor(T/tau*) = {lb} times "
-            f"({lb / max(head['surfacings'], 1):.2f}x).")
-    if head["factor"] >= 2.0:
-        text += (" Why: a dead band (an idle fleet stops surfacing; idle vehicles keep "
-                 "|z_i| <= 2 epsilon), no tau_max (the proof does not need it: a vehicle may stay "
-                 "down for a whole leg), and surfacing at the known turns (the idle fleet takes "
-                 "each turn with the exact feed-forward).")
+        return ("no CERTIFIED rule without listening has a front that overlaps the best "
+                "schedule front: see the table")
+    s = cmp.saving(head["rule"])
+    lo, hi = s["error_range"]
+    at = ", ".join(f"{_x(v)} at {_level_name(k, cmp.levels[k])}"
+                   for k, v in s["levels"].items())
+    text = (f"{head['rule']} (no listening; every point of its front CERTIFIED by "
+            f"certify_trigger) against the best schedule front: median saving "
+            f"{head['saving_median']:.2f}x over the errors both reach ({lo:.2g} to {hi:.2g} m; "
+            f"from {head['saving_range'][0]:.2f}x to {head['saving_range'][1]:.2f}x; the rule "
+            f"needs fewer surfacings on {100 * s['below_fraction']:.0f} % of that range); {at}.")
+    if s["oracle_ratio"] is not None:
+        text += f" Price of not listening: {s['oracle_ratio']:.2f}x the oracle's surfacings."
+    if head["saving_median"] >= 2.0:
+        text += " The target (a median saving >= 2) is met."
     else:
-        text += (f" The target (a CERTIFIED rule with 2x fewer surfacings) is not reached: "
-                 f"{head['factor']:.2f}x.")
+        text += f" The target (a median saving >= 2) is not met: {head['saving_median']:.2f}x."
     return text
+
+
+def _level_name(key, value) -> str:
+    return f"{value * 100:g} cm" if value < 1 else f"{value:g} m"
+
+
+def _x(v) -> str:
+    return "-" if v is None else f"{v:.2f}"
+
+
+def _yes(v) -> str:
+    return "-" if v is None else ("yes" if v else "no")
+
+
+# ------------------------------------------------------------------ plots
+def _overview(res, cmp, point, horizon):
+    """Trajectories (top, equal aspect, full width: the sawtooth is about 3 times wider
+    than high), the formation error of the unicycles' references against the schedule
+    that reaches the same error with the fewest surfacings, and the surfacings."""
+    trk = res.tracking
+    pos = np.concatenate([np.asarray(trk.states)[..., :2].reshape(-1, 2),
+                          np.asarray(res.references).reshape(-1, 2)])
+    pad = 1.0
+    span = pos.max(axis=0) - pos.min(axis=0) + 2 * pad
+    top = 13.0 * span[1] / span[0] + 0.9  # the trajectories' own aspect, full width
+    fig = plt.figure(figsize=(14, top + 4.2), layout="constrained")
+    gs = fig.add_gridspec(2, 2, height_ratios=(top, 4.2))
+    ax0 = fig.add_subplot(gs[0, :])
+    trk.plot(ax=ax0)
+    ax0.set_xlim(pos[:, 0].min() - pad, pos[:, 0].max() + pad)
+    ax0.set_ylim(pos[:, 1].min() - pad, pos[:, 1].max() + pad)
+    ax0.set_aspect("equal", adjustable="box")
+    ax0.set_xlabel("x (m)")
+    ax0.set_ylabel("y (m)")
+    ref = point.label if point else "the references"
+    ax0.set_title(f"unicycles (solid, triangles) chasing the references of {ref} (dashed)")
+    ax1 = fig.add_subplot(gs[1, 0])
+    turns = PATH.turn_times(horizon)
+    res.plot("error", ax=ax1, turn_times=turns, label=f"{ref}: {res.stats['surfacings']} "
+             "surfacings", color="k")
+    if point is not None:
+        sched = cmp.front("best schedule")
+        k = int(np.searchsorted(np.asarray(sched.errors), point.error, side="right")) - 1
+        if k >= 0 and sched.labels[k] in cmp.results:
+            r = cmp.row(sched.labels[k])
+            cmp.results[r.label].plot(
+                "error", ax=ax1, color="tab:orange", linestyle="--",
+                label=f"{r.label} (worst phase): {r.surfacings} surfacings, error "
+                      f"{r.error:.2g} m <= {point.error:.2g} m")
+    ax1.axvspan(0, cmp.scenario["horizon"] / 3, color="0.92", zorder=0,
+                label="transient (not in the error e)")
+    ax1.set_xlabel("time (s)")
+    ax1.set_ylabel("formation error |x - x_f| (m, all vehicles)")
+    ax1.legend(fontsize=7, loc="upper right")
+    ax1.set_title("formation error of the references (turns dotted)")
+    ax2 = fig.add_subplot(gs[1, 1])
+    res.plot("timeline", ax=ax2)
+    ax2.set_xlabel("time (s)")
+    ax2.set_title(f"surfacings of {ref} (vehicles 1-4, colours as above)")
+    return fig
+
+
+def _fronts_figure(cmps: dict, horizon: float):
+    """One panel of fronts per scenario class (the first the headline)."""
+    fig, axes = plt.subplots(1, len(cmps), figsize=(6.2 * len(cmps), 5.4),
+                             layout="constrained", squeeze=False)
+    for k, (ax, (name, cmp)) in enumerate(zip(axes[0], cmps.items(), strict=True)):
+        cmp.plot(ax=ax, legend=k == 0)
+        h = cmp.headline()
+        sub = (f"best certified rule without listening: {h['rule']}, median saving "
+               f"{h['saving_median']:.2f}x" if h else "no certified rule without listening "
+               "overlaps the schedules")
+        ax.set_title(f"{name}, {horizon:g} s\n{sub}", fontsize=9)
+    return fig

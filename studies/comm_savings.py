@@ -1,101 +1,47 @@
-"""Communication savings across the topology atlas: trigger rules against tuned schedules.
+"""Communication savings across the topology atlas, as fronts of surfacings against error.
 
-What [P] promises: self-triggered surfacing needs fewer surfacings than a
-schedule for the same precision. What this study measures, beyond [P]: for every
-rule of :mod:`optform.comm` (DFJ, its dynamic variant, the hub rule and the
-z-drift rule, each without and with the dead band ``EPSILON_FRACTION`` of the
-formation's radius; default clamps: no tau_min, no tau_max, surfacing at the
-path's breaks) the ratio
+What [P] promises: self-triggered surfacing needs fewer surfacings than a schedule for
+the same precision. What this study measures, cell by cell: for every seed, the fronts
+of :func:`optform.analysis.compare_schedules` (every rule of
+:data:`optform.analysis.DEFAULT_RULES` that is registered over ``ATLAS_GRID``, the
+common period and individual periods over their periods at 8 phase offsets, and the
+oracle when one is registered), under one information model; and from them, per rule
+family,
 
-    surfacings of the rule / surfacings of the best baseline at equal error
+* the saving ``S_schedule(e) / S_rule(e)`` of the rule's CERTIFIED front against the
+  best schedule front: its median over the error range both cover (over ``log e``) and
+  its value at the three named levels (0.5 %, 1 % and 5 % of the formation's radius);
+* the oracle ratio ``S_rule(e) / S_oracle(e)`` (the price of not listening).
 
-on ring, path, star, complete and random geometric graphs of N = 4, 10, 50 and
-[P]'s Fig 3 graph (N = 5); 1-D stationary formations (a line, spacing 1 m),
-2-D stationary ones (a polygon of radius 2 m) and 2-D ones on [P] Fig 16's
-sawtooth (speed 0.5 m/s, amplitude 4 m; legs of 10 s, so that a 30 s run has two
-turns inside it); displacement law with every vehicle pinned (M = L + I),
-K = 0.5, x0 ~ U(-5, 5) per seed (the random graphs drawn per seed too), 30 s, 50
-seeds per cell. Listeners count as surfacings (under [P]'s premise a listener
-must surface). The sawtooth is planar: there is no 1-D moving formation.
+Cells (``cells()``): ring, path, star, complete and random geometric graphs of
+N = 4, 10, 50 and [P]'s Fig 3 graph (N = 5; the random graph drawn once per cell, seed
+0, so that a cell is one closed loop and one set of verdicts), times three classes
+(``CLASSES``), all 2-D polygons of radius R = 2 m, displacement law, every vehicle
+pinned (M = L + I), K = 0.5, 30 s, error over [T/3, T]:
 
-Baselines: the common period, the common period that also surfaces at the
-path's breaks (sawtooth only) and individual periods ``tau_i = s/(K M_ii)``
-(irregular graphs only: on a regular one they are the common period), each
-scanned over its range (``GRID`` geometric values from 0.03 tau* to 0.995 tau*,
-``tau* = 2/(K lambda_max)`` exact, and 0.03 <= s <= 1.99, plus the values that
-divide the 15 s legs) and tuned per seed and per rule to that rule's error. The
-best baseline is the family member with the fewest surfacings that meets it.
+* ``uniform``: a uniform transient, x0 ~ U(-5, 5)^2 per seed, stationary formation;
+* ``sawtooth``: the same on [P] Fig 16's sawtooth (0.5 m/s, amplitude 4 m, 10 s legs)
+  under the information model ``"turns"`` (every scheme surfaces at the turns);
+* ``displaced``: a local disturbance: the formation converged, one vehicle (``seed mod
+  N``) displaced by R in a direction drawn per seed.
 
-Equal error here is :class:`optform.analysis.FinalErrorCriterion`: the error at
-the horizon |e(T)| and the settling time (after which |e| <= 1e-3 |e(0)| to the
-end), both read from the run statistics a sweep stores. It is weaker than the
-demo's criterion (mean and peak after the transient) on the sawtooth, in the
-baselines' favour: a turn counts only through those two numbers. The scan has no
-bisection (each case is one sweep case), so the tuned baseline is the best grid
-value; ``ratio_bound`` (rule / surfacings of the next grid value, which fails)
-brackets what a finer search could find.
+Every (cell, seed) is one task of an executor (``serial``, ``processes`` or ``dask``,
+:mod:`optform.sweep`), stored as one row of ``comm_savings.sqlite`` as it finishes
+(:class:`optform.sweep.ResultStore`); ``resume=True`` skips the rows already stored,
+so a killed run loses nothing finished. Verdicts come from
+:func:`optform.analysis.certify_trigger`, once per cell (the first seed computes them
+in this process; the other seeds reuse them: a verdict depends on the closed loop and
+the rule, not on the initial state).
 
-Every case runs through ``optform.sweep`` into ``comm_savings.sqlite``
-(``resume=True`` continues a killed run: stored cases are skipped). Verdicts
-come from :func:`optform.analysis.certify_trigger` (through
-:func:`optform.analysis.rule_verdict`), per rule and graph at N = 10. The
-``tau_min`` / ``tau_max`` panel reruns the dead-band rules on ring and star
-graphs of 10 with six clamps (tau_max in {inf, a, 4a}, tau_min in {0, 0.01 a,
-0.1 a}, a = 0.99/(K M_ii)) against the same baselines, so that no conclusion
-rests on a default. One rule is not run over every seed (``EXCLUDED``): the hub
-rule without a dead band on the complete graph of 50 (one run 143 s and 2.6
-million surfacings, against about 20,000 for a tuned common period); it gets a
-3-seed spot check on the sawtooth (JSON ``spot_checks``: 132x the best baseline).
-
-Measured (``main()``, 50 seeds: 1544 designs, 173,753 cases, 3.0 h of case CPU
-time on two loaded cores, run across sessions with ``resume=True``, i.e.
-``optform study comm_savings --executor processes --resume``; resuming a finished
-run takes about 1 min). Ratio = rule / best baseline at equal error, median
-(10-90 %) over graphs, sizes, formations and seeds:
-
-* Only the dead-band z-drift rule (``zdrift eps``, a listening rule: neighbours
-  surface too, and are counted) needs fewer surfacings than the best tuned schedule:
-  0.82 (0.53-1.76) overall; 0.71 on 2-D stationary formations, 0.82 on the sawtooth,
-  0.98 on 1-D; it saves in 69 % of the cases and by 2x in 7.7 %. The saving grows
-  with N (0.89 at N = 4, 0.82 at 10, 0.72 at 50) and is largest on the complete graph
-  (0.57, 2x in 39 % of the cases). It does not pay on stars: 1.8 (1.3-2.9), never
-  below 1, where individual periods ``tau_i = s/(K M_ii)`` let the leaves surface
-  rarely.
-* Every DFJ-family and hub-model rule loses: dynamic DFJ 1.84 (1.24-8.4) and 1.79
-  with a dead band, DFJ with a dead band 2.8 (1.9-10), the hub rule with a dead band
-  3.2 (1.7-20); without a dead band DFJ 8.9 and the hub rule 6.6. They lose more as N
-  grows (hub with dead band 2.1 at N = 4, 14 at N = 50; DFJ with dead band 2.5 and
-  6.9). Without a dead band the runs stop at an accumulation of events (Zeno) in 18 %
-  (DFJ), 32 % (hub) and 33 % (z-drift) of the cases, all of them on the 1-D
-  formations (the engine detects it; these runs have no error to compare). Rules
-  that need no listening pay for it: each vehicle must bound what its neighbours may
-  do while it is down.
-* The z-drift rule without a dead band, when it does not stop, reaches a smaller
-  error than any scanned period (496 of its 1610 comparable runs are censored:
-  the ratio is then an upper bound); its median 1.56 is a mixture of those wins
-  and of losses near 1.7.
-* No conclusion rests on the clamp default (ring and star of 10): a tau_max of
-  a = 0.99/(K M_ii) makes every rule worse (z-drift with dead band 1.10 -> 4.1, DFJ
-  with dead band 2.65 -> 6.7, hub with dead band 2.83 -> 3.9), tau_max = 4a lies
-  between (1.75, 2.72, 3.02), and a tau_min of 0.01a-0.1a changes little (at most
-  3.9 -> 3.6, the hub rule at 0.1a).
-* Verdicts: every rule with its default clamp is CERTIFIED (its claim, V or W
-  non-increasing) on every graph of 10 and on Fig 3's graph, and so are the tau_max
-  variants (54 CERTIFIED); with tau_min > 0 the verdict is UNKNOWN (9): the proofs
-  need tau_min = 0, because a vehicle held down past its condition voids them, and
-  the dead band's minimum interval depends on V(0), so no tau_min > 0 is below it
-  for every initial state.
-
-So triggering pays here only with listening and a dead band, by 18 % at the
-median; the 2.6x of ``optform demo`` ([P] Fig 16) is a property of that
-scenario (a long leg on which the idle fleet stays down), not of the atlas.
+Measured: not yet at 50 seeds with fronts. The former atlas (each rule against
+schedules tuned to its own error, ``optform`` before the fronts) is superseded: its
+criterion hinged on where a schedule's samples fell against the turns. ``estimate()``
+gives the cost of the full run from the quick one.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import re
 import sys
 import time
 from pathlib import Path
@@ -104,481 +50,286 @@ import numpy as np
 
 import optform
 from optform.analysis import (
+    EPSILON_FRACTION,
     CommonPeriodFamily,
-    FinalErrorCriterion,
     IndividualPeriodsFamily,
-    PeriodicWithBreaksFamily,
-    Tuning,
-    default_epsilon,
-    rule_verdict,
-    scan_values,
-    schedule_context,
-    select_tuned,
+    RuleFamily,
+    compare_schedules,
+    default_rule_families,
 )
-from optform.comm import TAU_MAX_FACTOR, trigger_rule
-from optform.sweep import Design, ResultStore, run
+from optform.formation import Formation, Sawtooth, polygon
+from optform.graphs import named
 
 from ._common import plt, prepare_out, write_outputs
 from ._sweep_common import write_csv
 
 NAME = "comm_savings"
 GAIN = 0.5
-SIGMA = 0.5
+RADIUS = 2.0
+HORIZON = 30.0
+LEG = 10.0
 GRAPHS = ("ring", "path", "star", "complete", "random_geometric")
 SIZES = (4, 10, 50)
-KINDS = ("1d", "2d", "sawtooth")
-RULE_NAMES = ("dfj", "dynamic_dfj", "hub", "zdrift")
-#: (graph, N) -> rules not run over every seed, and why (one run, seed 1, 2-D sawtooth, 30 s):
-#: "3 seeds" in the reason means a spot check on SPOT_SEEDS of the sawtooth, else not run
-EXCLUDED = {("complete", 50): {
-    "hub": "one run 143 s, 2.6 million surfacings (seed 1, 2-D sawtooth); 3 seeds only"}}
-#: seeds of the spot check of the rules EXCLUDED with a spot check (2-D sawtooth only)
-SPOT_SEEDS = (0, 1, 2)
-#: clamp variants of the tau_min / tau_max panel, in units of a = 0.99/(K M_ii)
-CLAMPS = {"tau_min 0, tau_max inf (default)": (0.0, None),
-          "tau_min 0, tau_max a": (0.0, 1.0),
-          "tau_min 0, tau_max 4a": (0.0, 4.0),
-          "tau_min 0.01a, tau_max a": (0.01, 1.0),
-          "tau_min 0.1a, tau_max a": (0.1, 1.0),
-          "tau_min 0.01a, tau_max inf": (0.01, None)}
-SENSITIVITY_RULES = ("dfj eps", "hub eps", "zdrift eps")
-CRITERION = FinalErrorCriterion()
-#: what the study reads of each stored case
-_FIELDS = ("key", "status", "surfacings", "broadcasts", "listens", "final_error",
-           "initial_error", "convergence_time", "zeno", "lyapunov_increases")
+CLASSES = ("uniform", "sawtooth", "displaced")
+#: the rules' grid in the atlas: sigma, dead bands in units of 1 % of R (0: none) and kappa
+#: (the promise rule): fewer points than the demo's, the same span of errors
+ATLAS_EPSILON_FACTORS = (0.0, 1 / 16, 1 / 4, 1.0, 4.0)
+ATLAS_GRID = {"sigma": (0.5, 0.9),
+              "epsilon": tuple(f * EPSILON_FRACTION * RADIUS for f in ATLAS_EPSILON_FACTORS),
+              "kappa": (1.0, 2.0, 4.0)}
+#: schedule families of the atlas: 12 periods, refined 4 rounds where the error jumps 2x
+FAMILIES = (CommonPeriodFamily(count=12, refine=4), IndividualPeriodsFamily(count=12, refine=4))
+#: (graph, N) -> {rule: reason}: grid points left out (without a dead band the hub rule on
+#: the complete graph of 50 takes 143 s a run and 2.6 million surfacings)
+EXCLUDED = {("complete", 50): {"hub": "no dead band: one run 143 s, 2.6 million surfacings"}}
+#: certify_trigger's options per rule point (its proof decides; 2 Monte Carlo runs falsify)
+CERTIFY = {"trials": 2, "horizon": 15.0, "rng": 0}
+#: the information model of the moving class
+MODEL = {"uniform": "turns", "sawtooth": "turns", "displaced": "turns"}
+
+
+def cells(quick: bool = False) -> list[tuple[str, int, str]]:
+    """``(graph, N, class)`` of every cell (quick: 4 small cells for CI)."""
+    if quick:
+        return [("ring", 4, "uniform"), ("ring", 4, "displaced"), ("star", 5, "uniform"),
+                ("path", 4, "sawtooth")]
+    graphs = [(g, n) for g in GRAPHS for n in SIZES] + [("figure3", 5)]
+    return [(g, n, c) for g, n in graphs for c in CLASSES]
 
 
 def plan(quick: bool) -> dict:
-    """What the study runs (quick: a few seconds for CI)."""
-    if quick:
-        return {"graphs": [("ring", 4), ("path", 4)], "kinds": ("2d", "sawtooth"),
-                "horizon": 12.0, "leg": 5.0, "grid": 5, "seeds": 2,
-                "rules": ("dfj", "zdrift eps"), "sensitivity_graphs": [("ring", 4)],
-                "sensitivity_kinds": ("2d",), "sensitivity_rules": ("zdrift eps",),
-                "clamps": list(CLAMPS)[:2], "verdict_n": 4, "certify": {"trials": 1,
-                                                                        "horizon": 4.0}}
-    graphs = [(g, n) for g in GRAPHS for n in SIZES] + [("figure3", 5)]
-    rules = tuple(r for name in RULE_NAMES for r in (name, f"{name} eps"))
-    return {"graphs": graphs, "kinds": KINDS, "horizon": 30.0, "leg": 10.0, "grid": 28,
-            "seeds": 50, "rules": rules, "sensitivity_graphs": [("ring", 10), ("star", 10)],
-            "sensitivity_kinds": ("2d", "sawtooth"), "sensitivity_rules": SENSITIVITY_RULES,
-            "clamps": list(CLAMPS), "verdict_n": 10,
-            "certify": {"trials": 5, "horizon": 15.0, "rng": 0}}
+    """What the study runs."""
+    return {"cells": cells(quick), "seeds": 2 if quick else 50,
+            "horizon": 12.0 if quick else HORIZON, "leg": 5.0 if quick else LEG}
 
 
-def base_scenario(graph: str, n: int, kind: str, horizon: float, leg: float) -> dict:
-    """One cell of the atlas as a scenario dict (communication set per scheme)."""
-    topo = {"name": graph} if graph == "figure3" else {"name": graph, "n": n}
-    if kind == "1d":
-        form = {"law": "displacement", "shape": "line", "spacing": 1.0}
-    else:
-        form = {"law": "displacement", "shape": "polygon", "radius": 2.0}
-    if kind == "sawtooth":
-        form["path"] = {"kind": "sawtooth", "speed": 0.5, "amplitude": 4.0, "leg": leg}
-    return {"name": NAME, "horizon": horizon, "gain": GAIN, "samples": int(5 * horizon) + 1,
-            "topology": topo, "formation": form,
-            "initial": {"random": {"low": -5.0, "high": 5.0}},
-            "communication": {"model": "periodic", "period": 1.0}}
-
-
-def rule_table(label: str, epsilon: float, clamp=None, diag=None) -> dict:
-    """``[communication]`` of rule ``label`` ("dfj" or "dfj eps"), optionally with a clamp
-    ``(tau_min, tau_max)`` in units of ``a_i = 0.99/(K M_ii)`` (``None``: no tau_max)."""
-    name = label.split()[0]
-    table = {"model": "self_triggered", "rule": name, "sigma": SIGMA}
-    if label.endswith(" eps"):
-        table["epsilon"] = float(epsilon)
-    if clamp is not None:
-        lo, hi = clamp
-        a = TAU_MAX_FACTOR / (GAIN * np.asarray(diag, dtype=float))
-        if hi is not None:  # left out: the rule's default, no tau_max
-            table["tau_max"] = [float(x) for x in hi * a]
-        table["tau_min"] = [float(x) for x in lo * a]
-    return table
-
-
-def _families(kind: str, regular: bool):
-    fams = [CommonPeriodFamily()]
-    if kind == "sawtooth":
-        fams.append(PeriodicWithBreaksFamily())
-    if not regular:
-        fams.append(IndividualPeriodsFamily())
-    return fams
-
-
-def _cell_name(graph, n, kind):
+def cell_name(graph: str, n: int, kind: str) -> str:
     return f"{graph}{n}_{kind}"
 
 
-def _safe(name: str) -> str:
-    """A design name of the sweep's safe character set."""
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_")[:100]
+def cell_scenario(graph: str, n: int, kind: str, seed: int, horizon: float = HORIZON,
+                  leg: float = LEG) -> optform.Scenario:
+    """The scenario of one cell and seed (see the module docstring)."""
+    topo = named(graph) if graph == "figure3" else (
+        named(graph, n, rng=0) if graph == "random_geometric" else named(graph, n))
+    n = topo.n
+    path = Sawtooth(speed=0.5, amplitude=4.0, leg=leg) if kind == "sawtooth" else None
+    form = Formation(polygon(n, RADIUS), path)
+    rng = np.random.default_rng(seed)
+    if kind == "displaced":
+        x0 = form.positions(0.0).copy()
+        angle = rng.uniform(0.0, 2 * math.pi)
+        x0[seed % n] += RADIUS * np.array([math.cos(angle), math.sin(angle)])
+    else:
+        x0 = rng.uniform(-5.0, 5.0, (n, 2))
+    return optform.Scenario(topology=topo, formation=form, initial=x0, gain=GAIN,
+                            horizon=horizon, samples=int(5 * horizon) + 1, seed=seed,
+                            name=f"{NAME}_{cell_name(graph, n, kind)}_s{seed}")
 
 
-def _designs(p: dict, seeds: list[int]):
-    """Every design of the study with what it holds: ``(meta, Design)``."""
-    tuning = Tuning(grid=p["grid"], steps=0)
+def rule_families(graph: str, n: int) -> list:
+    """The rule families of a cell (``EXCLUDED`` grid points left out)."""
     out = []
-    cells = [(g, n, k) for g, n in p["graphs"] for k in p["kinds"]]
-    sens = {(g, n, k) for g, n in p["sensitivity_graphs"] for k in p["sensitivity_kinds"]}
-    for g, n, kind in cells:
-        base = base_scenario(g, n, kind, p["horizon"], p["leg"])
-        cell = _cell_name(g, n, kind)
-        per_seed = g == "random_geometric"  # the graph, so tau* and M_ii, differ per seed
-        groups = [[s] for s in seeds] if per_seed else [list(seeds)]
-        sc0 = optform.Scenario.from_dict({**base, "seed": seeds[0]})
-        eps = default_epsilon(sc0)
-        excluded = EXCLUDED.get((g, n), {})
-        for rule in p["rules"]:
-            meta = {"cell": cell, "graph": g, "n": n, "kind": kind, "scheme": rule,
-                    "type": "rule", "clamp": "tau_min 0, tau_max inf (default)"}
-            use = list(seeds)
-            if rule in excluded:
-                if "3 seeds" not in excluded[rule] or kind != "sawtooth":
-                    continue
-                use = [x for x in SPOT_SEEDS if x in seeds]
-                meta["type"] = "spot"
-            tag = "_spot" if meta["type"] == "spot" else ""
-            out.append((meta, Design(base={**base, "communication": rule_table(rule, eps)},
-                                     seeds=use, name=_safe(f"{NAME}_{cell}_{rule}{tag}"))))
-        for group in groups:
-            sc = optform.Scenario.from_dict({**base, "seed": group[0]})
-            ctx = schedule_context(sc)
-            regular = bool(np.ptp(ctx.loop.diag) == 0)
-            if (g, n, kind) in sens and not per_seed:
-                for rule in p["sensitivity_rules"]:
-                    for label in p["clamps"]:
-                        if CLAMPS[label] == (0.0, None):
-                            continue  # the default: the rule's own design above
-                        table = rule_table(rule, eps, CLAMPS[label], ctx.loop.diag)
-                        meta = {"cell": cell, "graph": g, "n": n, "kind": kind, "scheme": rule,
-                                "type": "sensitivity", "clamp": label}
-                        out.append((meta, Design(base={**base, "communication": table},
-                                                 seeds=list(seeds),
-                                                 name=_safe(f"{NAME}_{cell}_{rule}_{label}"))))
-            for fam in _families(kind, regular):
-                values = scan_values(fam, ctx, tuning)
-                tables = [fam.model(v, ctx).describe() for v in values]
-                key = "periods" if fam.label == IndividualPeriodsFamily.label else "period"
-                meta = {"cell": cell, "graph": g, "n": n, "kind": kind, "scheme": fam.label,
-                        "type": "baseline", "values": values,
-                        "by_param": {json.dumps(t[key]): v for t, v in zip(tables, values,
-                                                                            strict=True)},
-                        "path": f"communication.{key}"}
-                tag = f"_s{group[0]}" if per_seed else ""
-                out.append((meta, Design(
-                    base={**base, "communication": tables[0]},
-                    parameters={f"communication.{key}": [t[key] for t in tables]},
-                    seeds=group, name=_safe(f"{NAME}_{cell}_{fam.label}{tag}"))))
+    for fam in default_rule_families():
+        grid = dict(ATLAS_GRID)
+        if fam.rule in EXCLUDED.get((graph, n), {}):
+            grid["epsilon"] = tuple(e for e in grid["epsilon"] if e > 0)
+        out.append(RuleFamily(fam.rule, grid=grid))
     return out
 
 
-def _rows(designs, store_records: dict) -> list[dict]:
-    """One row per (cell, seed, rule, clamp): the rule's surfacings against each baseline
-    family tuned to its error, and the best baseline."""
-    rules, bases = {}, {}
-    for meta, design in designs:
-        for case in design.cases():
-            rec = store_records.get(case.key)
-            if meta["type"] == "baseline":
-                v = meta["by_param"][json.dumps(case.params[meta["path"]])]
-                slot = bases.setdefault((meta["cell"], case.seed, meta["scheme"]), {})
-                ok = rec is not None and rec["status"] == "ok"
-                slot[v] = (CRITERION.measure_stats(rec) if ok else None,
-                           rec["surfacings"] if ok else math.inf)
-            else:
-                rules[(meta["cell"], case.seed, meta["scheme"], meta["clamp"])] = (meta, rec)
-    rows = []
-    for (cell, seed, scheme, clamp), (meta, rec) in rules.items():
-        row = {"cell": cell, "graph": meta["graph"], "n": meta["n"], "kind": meta["kind"],
-               "seed": seed, "rule": scheme, "clamp": clamp, "type": meta["type"]}
-        if rec is None or rec["status"] != "ok":
-            rows.append(row | {"status": "failed" if rec else "missing"})
-            continue
-        row |= {"status": "ok", "surfacings": rec["surfacings"], "broadcasts": rec["broadcasts"],
-                "listens": rec["listens"], "final_error": rec["final_error"],
-                "settling": rec["convergence_time"], "zeno": bool(rec.get("zeno")),
-                "lyapunov_increases": rec.get("lyapunov_increases")}
-        if row["zeno"]:
-            rows.append(row)
-            continue
-        target = CRITERION.measure_stats(rec)
-        best = None
-        censored = []
-        for (c, s, fam), tried in bases.items():
-            if c != cell or s != seed:
-                continue
-            sel = select_tuned(tried, target, CRITERION)
-            col = fam.replace(" ", "_").replace("+", "plus")
-            if sel is None:  # even the smallest value misses: the family needs more, if any
-                row[f"{col}_surfacings"] = None
-                row[f"{col}_censored"] = True
-                fewest_needed = tried[min(tried)][1]
-                row[f"{col}_ratio"] = rec["surfacings"] / max(fewest_needed, 1)
-                censored.append(fewest_needed)
-                continue
-            nxt = sel["bracket"][1]
-            row[f"{col}_surfacings"] = sel["surfacings"]
-            row[f"{col}_parameter"] = sel["best"]
-            row[f"{col}_ratio"] = rec["surfacings"] / max(sel["surfacings"], 1)
-            row[f"{col}_ratio_bound"] = (rec["surfacings"] / max(tried[nxt][1], 1)
-                                         if nxt is not None else row[f"{col}_ratio"])
-            if best is None or sel["surfacings"] < best[1]:
-                best = (fam, sel["surfacings"], tried[nxt][1] if nxt is not None
-                        else sel["surfacings"])
-        if best is not None:
-            row |= {"best_baseline": best[0], "best_surfacings": best[1],
-                    "ratio": rec["surfacings"] / max(best[1], 1),
-                    "ratio_bound": rec["surfacings"] / max(best[2], 1), "censored": False}
-        elif censored:
-            # no scanned member of any family meets the rule's error: a baseline would need
-            # more surfacings than the smallest scanned period gives (if one exists at all),
-            # so rule / that count is an upper bound of the ratio; counted as that bound
-            bound = rec["surfacings"] / max(min(censored), 1)
-            row |= {"best_baseline": None, "best_surfacings": min(censored), "ratio": bound,
-                    "ratio_bound": bound, "censored": True}
-        rows.append(row)
-    return rows
-
-
-def _band(values) -> dict:
-    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
-    if v.size == 0:
-        return {"n": 0, "median": None, "p10": None, "p90": None, "saves": None,
-                "saves_2x": None}
-    return {"n": int(v.size), "median": float(np.median(v)),
-            "p10": float(np.percentile(v, 10)), "p90": float(np.percentile(v, 90)),
-            "saves": float(np.mean(v < 1.0)), "saves_2x": float(np.mean(v <= 0.5))}
-
-
-def _aggregate(rows, by) -> list[dict]:
-    """Per group: the ratio's median and 10-90 % range (censored cases at their upper bound),
-    the fraction of cases that save (ratio < 1) and save 2x, and how many runs were Zeno
-    (stopped by the engine: no error to compare) or censored."""
-    groups: dict = {}
-    runs: dict = {}
-    for r in rows:
-        if r.get("status") != "ok":
-            continue
-        k = tuple(r[b] for b in by)
-        runs.setdefault(k, []).append(r)
-        if "ratio" in r:
-            groups.setdefault(k, []).append(r)
-    out = []
-    for key in sorted(runs, key=lambda k: tuple(str(x) for x in k)):
-        rs = groups.get(key, [])
-        d = dict(zip(by, key, strict=True))
-        d |= {"runs": len(runs[key]), "zeno": sum(r["zeno"] for r in runs[key]),
-              "censored": sum(bool(r.get("censored")) for r in rs)}
-        if not rs:
-            d |= {f"ratio_{k}": v for k, v in _band([]).items()}
-            out.append(d)
-            continue
-        d |= {f"ratio_{k}": v for k, v in _band(r["ratio"] for r in rs).items()}
-        d |= {f"bound_{k}": v for k, v in _band(r["ratio_bound"] for r in rs).items()
-              if k in ("median", "p10", "p90")}
-        d["rule_surfacings_median"] = float(np.median([r["surfacings"] for r in rs]))
-        d["baseline_surfacings_median"] = float(np.median([r["best_surfacings"] for r in rs]))
-        out.append(d)
-    return out
-
-
-def _verdicts(p: dict) -> dict:
-    """certify_trigger's verdict per rule and graph (N = ``verdict_n``, 2-D, stationary), and
-    for the clamp variants on the first sensitivity graph."""
-    out = {}
-
-    def one(graph, n, rule, clamp=None):
-        sc = optform.Scenario.from_dict(
-            {**base_scenario(graph, n, "2d", p["horizon"], p["leg"]), "seed": 0})
-        ctx = schedule_context(sc)
-        table = rule_table(rule, default_epsilon(sc), clamp, ctx.loop.diag)
-        v = rule_verdict(ctx, trigger_rule(**{k: x for k, x in table.items() if k != "model"}),
-                         p["certify"])
-        return {"verdict": v["verdict"], "detail": v["verdict_detail"]}
-
-    for g in sorted({g for g, _ in p["graphs"]}):
-        n = 5 if g == "figure3" else p["verdict_n"]
-        for rule in p["rules"]:
-            out[f"{rule} @ {g}{n}"] = one(g, n, rule)
-    g, n = p["sensitivity_graphs"][0]
-    for label in p["clamps"]:
-        if CLAMPS[label] != (0.0, None):
-            for rule in p["sensitivity_rules"]:
-                out[f"{rule} [{label}] @ {g}{n}"] = one(g, n, rule, CLAMPS[label])
-    return out
-
-
-def main(out_dir="optform-out/studies", quick: bool = False, seeds: int | None = None,
-         resume: bool = False, executor=None, workers=None) -> dict:
-    """Run the atlas (one SQLite database, ``resume=True`` continues it) and write
-    ``comm_savings.{png,json,csv}`` and ``comm_savings_cases.csv``."""
+def _seed(item) -> tuple[dict, dict]:
+    """One (cell, seed): its comparison reduced to the savings per rule family, and the
+    verdict cache it used (``item = (graph, n, kind, seed, horizon, leg, verdicts)``)."""
+    graph, n, kind, seed, horizon, leg, verdicts = item
     t0 = time.perf_counter()
-    out = prepare_out(out_dir)
-    p = plan(quick)
-    seed_list = list(range(seeds or p["seeds"]))
+    sc = cell_scenario(graph, n, kind, seed, horizon, leg)
+    cmp = compare_schedules(sc, rules=rule_families(graph, n), baselines=FAMILIES,
+                            information_model=MODEL[kind], certify_options=CERTIFY,
+                            verdicts=verdicts, keep_results=False)
+    fams = {}
+    for s in cmp.savings():
+        if s["front"] != "certified" or s["against"] != "best schedule":
+            continue
+        fams[s["rule"]] = {k: s[k] for k in ("kind", "listening", "error_range", "median",
+                                              "min", "max", "below_fraction", "levels",
+                                              "oracle_ratio")}
+    stats = {"cell": cell_name(graph, sc.n, kind), "graph": graph, "n": int(sc.n),
+             "kind": kind, "families": fams, "headline": cmp.headline(), "levels": cmp.levels,
+             "rule_points": len(cmp.rule_rows()), "schedule_points": len(cmp.schedule_rows()),
+             "certified_points": sum(r.verdict == "CERTIFIED" for r in cmp.rule_rows()),
+             "simulations": cmp.scenario["simulations"], "notes": list(cmp.notes)}
+    row = {"key": f"{NAME}:{stats['cell']}:s{seed}", "sweep": NAME, "seed": seed,
+           "params": {"cell": stats["cell"]}, "status": "ok", "stats": stats,
+           "wall_time_s": time.perf_counter() - t0}
+    return row, verdicts
+
+
+def seed_row(item) -> dict:
+    """One (cell, seed) as a store row (an executor task; see :func:`_seed`)."""
+    return _seed(item)[0]
+
+
+def run_atlas(out: Path, p: dict, seeds: list[int], resume: bool, executor, workers,
+              log) -> dict:
+    """Every (cell, seed) not yet stored, into ``out/comm_savings.sqlite``."""
+    from optform.sweep import ResultStore, executor_from_name
+
     db = out / f"{NAME}.sqlite"
     if not resume:
         for suffix in ("", "-wal", "-shm"):
             f = Path(str(db) + suffix)
             if f.exists():
                 f.unlink()
-    executor = executor or "serial"
-    designs = _designs(p, seed_list)
-    summaries = {"designs": len(designs), "cases": 0, "ran": 0, "failed": 0}
-    records = {}
-    with ResultStore(db) as st:  # opened (and integrity-checked) once for every design
-        for k, (_meta, design) in enumerate(designs, 1):
-            s = run(design, st, executor=executor, workers=workers, progress=False)
-            summaries["cases"] += s.total
-            summaries["ran"] += s.ran
-            summaries["failed"] += s.failed
-            if not quick and (k % 25 == 0 or k == len(designs)):
-                print(f"[{NAME}] {k}/{len(designs)} designs, {summaries['ran']} cases run, "
-                      f"{time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
-        for _, design in designs:  # design by design: a few thousand rows decoded at a time
-            for r in st.records(sweep=design.name):
-                records[r["key"]] = {k: r.get(k) for k in _FIELDS}
-    rows = _rows(designs, records)
-    main_rows = [r for r in rows if r["type"] == "rule"]
-    spot = _aggregate([r for r in rows if r["type"] == "spot"], ["rule", "graph", "n", "kind"])
-    sens_rows = [r for r in rows if r["type"] == "sensitivity" or (r["type"] == "rule" and
-        (r["graph"], r["n"]) in p["sensitivity_graphs"] and r["kind"] in p["sensitivity_kinds"]
-        and r["rule"] in p["sensitivity_rules"])]
-    by_rule = _aggregate(main_rows, ["rule"])
-    by_rule_graph = _aggregate(main_rows, ["rule", "graph"])
-    by_rule_kind = _aggregate(main_rows, ["rule", "kind"])
-    by_rule_n = _aggregate(main_rows, ["rule", "n"])
-    by_cell = _aggregate(main_rows, ["rule", "graph", "n", "kind"])
-    by_clamp = _aggregate(sens_rows, ["rule", "clamp"])
-    verdicts = _verdicts(p)
-    best = min((r for r in by_rule if r.get("ratio_median") is not None),
-               key=lambda r: r["ratio_median"], default=None)
-    numbers = {
-        "plan": {k: v for k, v in p.items() if k != "graphs"} | {
-            "graphs": [f"{g}{n}" for g, n in p["graphs"]], "seeds": len(seed_list)},
-        "criterion": CRITERION.to_dict(), "excluded": {f"{g}{n}": v for (g, n), v in
-                                                        EXCLUDED.items()},
-        "sweep": summaries, "verdicts": verdicts, "by_rule": by_rule,
-        "by_rule_graph": by_rule_graph, "by_rule_kind": by_rule_kind, "by_rule_n": by_rule_n,
-        "by_clamp": by_clamp, "spot_checks": spot, "headline": best, "wall_time_s": time.perf_counter() - t0,
-    }
-    numbers["csv"] = str(write_csv(by_cell, out / f"{NAME}.csv"))
-    write_csv(rows, out / f"{NAME}_cases.csv")
-    fig = _figure(p, by_rule_graph, by_rule_n, by_clamp, by_rule_kind, len(seed_list))
-    return write_outputs(NAME, out, numbers, fig)
-
-
-def _ratio_axis(ax):
-    """Log scale with plain labels (0.1, 0.2, 0.5, 1, 2, ...) and the lines at 1 and 1/2."""
-    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
-
-    ax.set_yscale("log")
-    ticks = [c * 10.0 ** k for k in range(-4, 5) for c in (1, 2, 5)]
-    ax.yaxis.set_major_locator(FixedLocator(ticks))
-    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-    ax.yaxis.set_minor_formatter(NullFormatter())
-    ax.axhline(1.0, color="k", lw=0.8)
-    ax.axhline(0.5, color="k", lw=0.8, ls=":")
-
-
-def _figure(p, by_rule_graph, by_rule_n, by_clamp, by_rule_kind, seeds):
-    fig, axes = plt.subplots(2, 2, figsize=(15, 9.5))
-    rules = list(p["rules"])
-    colors = {r: plt.cm.tab10(i % 10) for i, r in enumerate(rules)}
-    # (a) per rule and graph family
-    ax = axes[0, 0]
-    graphs = sorted({r["graph"] for r in by_rule_graph})
-    width = 0.8 / max(len(graphs), 1)
-    gcol = {g: plt.cm.Set2(i % 8) for i, g in enumerate(graphs)}
-    for j, g in enumerate(graphs):
-        for i, rule in enumerate(rules):
-            row = next((r for r in by_rule_graph if r["rule"] == rule and r["graph"] == g), None)
-            if row is None or row.get("ratio_median") is None:
+    ex = executor_from_name(executor or "serial", workers=workers)
+    t0 = time.perf_counter()
+    ran = 0
+    with ResultStore(db) as st:
+        done = st.keys("ok", sweep=NAME)
+        todo = []
+        for g, n, kind in p["cells"]:
+            cell = cell_name(g, named(g).n if g == "figure3" else n, kind)
+            missing = [s for s in seeds if f"{NAME}:{cell}:s{s}" not in done]
+            if not missing:
                 continue
-            x = i - 0.4 + (j + 0.5) * width
-            ax.errorbar([x], [row["ratio_median"]],
-                        yerr=[[row["ratio_median"] - row["ratio_p10"]],
-                              [row["ratio_p90"] - row["ratio_median"]]],
-                        fmt="o", color=gcol[g], ms=4, capsize=2,
-                        label=g if i == 0 or not ax.get_legend_handles_labels()[1].count(g)
-                        else None)
-    handles, labels = ax.get_legend_handles_labels()
-    uniq = dict(zip(labels, handles, strict=True))
-    ax.legend(uniq.values(), uniq.keys(), fontsize=7, title="graph", title_fontsize=7)
-    ax.set_xticks(range(len(rules)))
-    ax.set_xticklabels(rules, rotation=30, ha="right", fontsize=8)
-    _ratio_axis(ax)
-    ax.set_xlabel("rule (eps: dead band of 1 % of the formation's radius)")
-    ax.set_ylabel("surfacings rule / best baseline (median, 10-90 %)")
-    ax.set_title(f"per rule and graph (all N and formations, {seeds} seeds)")
-    # (b) against N
-    ax = axes[0, 1]
-    for rule in rules:
-        rs = sorted((r for r in by_rule_n if r["rule"] == rule
-                     and r.get("ratio_median") is not None),
-                    key=lambda r: r["n"])
-        if rs:
-            ax.plot([r["n"] for r in rs], [r["ratio_median"] for r in rs], "o-",
-                    color=colors[rule], label=rule)
-    ax.set_xscale("log")
-    sizes = sorted({r["n"] for r in by_rule_n})
-    ax.set_xticks(sizes)
-    ax.set_xticklabels([str(n) for n in sizes])
-    ax.xaxis.set_minor_formatter(plt.NullFormatter())
-    _ratio_axis(ax)
-    ax.set_xlabel("vehicles N")
-    ax.set_ylabel("surfacings rule / best baseline (median)")
-    ax.set_title("against the fleet size (all graphs and formations)")
-    ax.legend(fontsize=7, ncol=2)
-    # (c) clamp sensitivity
-    ax = axes[1, 0]
-    clamps = list(p["clamps"])
-    for rule in p["sensitivity_rules"]:
-        xs, ys, lo, hi = [], [], [], []
-        for i, c in enumerate(clamps):
-            row = next((r for r in by_clamp if r["rule"] == rule and r["clamp"] == c), None)
-            if row is None or row.get("ratio_median") is None:
-                continue
-            xs.append(i)
-            ys.append(row["ratio_median"])
-            lo.append(row["ratio_median"] - row["ratio_p10"])
-            hi.append(row["ratio_p90"] - row["ratio_median"])
-        if xs:
-            ax.errorbar(xs, ys, yerr=[lo, hi], fmt="o-", color=colors.get(rule, "k"), capsize=3,
-                        label=rule)
-    ax.set_xticks(range(len(clamps)))
-    ax.set_xticklabels(clamps, rotation=20, ha="right", fontsize=7)
-    _ratio_axis(ax)
-    ax.set_xlabel("clamp (a = 0.99/(K M_ii))")
-    ax.set_ylabel("surfacings rule / best baseline (median, 10-90 %)")
-    where = ", ".join(f"{g}{n}" for g, n in p["sensitivity_graphs"])
-    ax.set_title(f"tau_min / tau_max sensitivity ({where})")
-    ax.legend(fontsize=7)
-    # (d) where it pays
-    ax = axes[1, 1]
-    kinds = list(p["kinds"])
-    width = 0.8 / max(len(rules), 1)
-    for i, rule in enumerate(rules):
-        vals = []
-        for k in kinds:
-            row = next((r for r in by_rule_kind if r["rule"] == rule and r["kind"] == k), None)
-            vals.append(np.nan if row is None or row.get("ratio_saves") is None
-                        else 100 * row["ratio_saves"])
-        ax.bar(np.arange(len(kinds)) - 0.4 + (i + 0.5) * width, vals, width,
-               color=colors[rule], label=rule)
-    ax.set_xticks(range(len(kinds)))
-    ax.set_xticklabels(["1-D stationary" if k == "1d" else "2-D stationary" if k == "2d"
-                        else "2-D sawtooth" for k in kinds])
-    ax.set_xlabel("formation")
-    ax.set_ylabel("cases where the rule needs fewer surfacings (%)")
-    ax.set_ylim(0, 100)
-    ax.set_title("where triggering pays")
-    ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
+            verdicts = st.get_meta(f"verdicts:{cell}")
+            if verdicts is None:  # the first seed certifies every rule point, here
+                row, verdicts = _seed((g, n, kind, missing[0], p["horizon"], p["leg"], {}))
+                st.record(row)
+                st.set_meta(f"verdicts:{cell}", verdicts)
+                ran += 1
+                missing = missing[1:]
+            todo += [(g, n, kind, s, p["horizon"], p["leg"], verdicts) for s in missing]
+        for _, ok, value in ex.map(seed_row, todo):
+            if not ok:
+                raise RuntimeError(f"{NAME}: a case failed: {value}")
+            st.record(value)
+            ran += 1
+            if ran % 25 == 0:
+                log(f"[{NAME}] {ran} (cell, seed) runs, {time.perf_counter() - t0:.0f} s")
+        rows = st.rows(sweep=NAME)
+    return {"ran": ran, "stored": len(rows), "rows": rows, "db": str(db),
+            "executor": getattr(ex, "name", str(ex)), "wall_time_s": time.perf_counter() - t0}
+
+
+def _band(values) -> dict:
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
+    if v.size == 0:
+        return {"n": 0, "median": None, "p10": None, "p90": None}
+    return {"n": int(v.size), "median": float(np.median(v)),
+            "p10": float(np.percentile(v, 10)), "p90": float(np.percentile(v, 90))}
+
+
+def aggregate(rows: list[dict], by: tuple = ("cell",)) -> list[dict]:
+    """Per group and rule family: the median (10-90 %) over the (cell, seed) rows of the
+    per-seed median saving, of the saving at each named level and of the oracle ratio."""
+    groups: dict = {}
+    for r in rows:
+        st = r["stats"]
+        for fam, s in st["families"].items():
+            groups.setdefault(tuple(st[b] for b in by) + (fam,), []).append((st, s))
+    out = []
+    for key in sorted(groups):
+        items = groups[key]
+        d = dict(zip((*by, "rule"), key, strict=True))
+        d["listening"] = items[0][1]["listening"]
+        d["seeds"] = len(items)
+        d["overlap"] = sum(s["median"] is not None for _, s in items)
+        d["saving"] = _band(s["median"] for _, s in items)
+        names = list(items[0][0]["levels"])
+        d["at_levels"] = {k: _band(s["levels"].get(k) for _, s in items) for k in names}
+        d["oracle_ratio"] = _band(s["oracle_ratio"] for _, s in items)
+        out.append(d)
+    return out
+
+
+def estimate(rows: list[dict], full: dict | None = None) -> dict:
+    """The cost of the full atlas from stored rows: CPU seconds per (cell, seed) by N
+    (a least-squares power law ``a N^b`` when several N were run), times the full plan's
+    rows. An estimate: the rules' event counts grow with N and with the graph's degree."""
+    full = full or plan(False)
+    by_n: dict = {}
+    for r in rows:
+        by_n.setdefault(r["stats"]["n"], []).append(float(r["wall_time_s"]))
+    ns = sorted(by_n)
+    med = {n: float(np.median(by_n[n])) for n in ns}
+    if len(ns) >= 2:
+        b, loga = np.polyfit(np.log(ns), np.log([med[n] for n in ns]), 1)
+        per = lambda n: float(math.exp(loga) * n ** b)  # noqa: E731
+    else:
+        b = None
+        per = lambda n: med[ns[0]] * n / ns[0]  # noqa: E731 - linear in N, a guess
+    total = 0.0
+    for g, n, _ in full["cells"]:
+        n = 5 if g == "figure3" else n
+        total += per(n) * full["seeds"] * (1 if g != "complete" else 1 + n / 10)
+    return {"seconds_per_row_by_n": med, "exponent": b, "rows": len(full["cells"]) * full["seeds"],
+            "cpu_hours": total / 3600.0,
+            "text": ("power law a N^b fitted to the rows run" if b is not None else
+                     "linear in N from one size") + "; complete graphs weighted by 1 + N/10 "
+                     "(their event counts grow with the degree)"}
+
+
+def main(out_dir="optform-out/studies", quick: bool = False, seeds: int | None = None,
+         resume: bool = False, executor=None, workers=None) -> dict:
+    """Run the atlas (resumable) and write ``comm_savings.{png,json,csv}`` and
+    ``comm_savings_cases.csv``."""
+    t0 = time.perf_counter()
+    out = prepare_out(out_dir)
+    p = plan(quick)
+    seed_list = list(range(seeds or p["seeds"]))
+    log = (lambda m: None) if quick else (lambda m: print(m, file=sys.stderr, flush=True))
+    run = run_atlas(out, p, seed_list, resume, executor, workers, log)
+    keys = {f"{NAME}:{cell_name(g, 5 if g == 'figure3' else n, k)}:s{s}"
+            for g, n, k in p["cells"] for s in seed_list}
+    rows = [r for r in run.pop("rows") if r["key"] in keys]
+    by_cell = aggregate(rows, ("cell", "graph", "n", "kind"))
+    by_class = aggregate(rows, ("kind",))
+    flat = []
+    for r in rows:
+        st = r["stats"]
+        for fam, s in st["families"].items():
+            flat.append({"cell": st["cell"], "graph": st["graph"], "n": st["n"],
+                         "kind": st["kind"], "seed": r["seed"], "rule": fam,
+                         "listening": s["listening"], "saving_median": s["median"],
+                         "saving_min": s["min"], "saving_max": s["max"],
+                         "below_fraction": s["below_fraction"],
+                         "oracle_ratio": s["oracle_ratio"],
+                         **{f"saving_at_{k}": v for k, v in s["levels"].items()},
+                         "wall_time_s": r["wall_time_s"]})
+    write_csv(flat, out / f"{NAME}_cases.csv")
+    write_csv([{**{k: v for k, v in d.items() if k not in ("saving", "at_levels",
+                                                           "oracle_ratio")},
+                **{f"saving_{k}": v for k, v in d["saving"].items()},
+                **{f"oracle_ratio_{k}": v for k, v in d["oracle_ratio"].items()}}
+               for d in by_cell], out / f"{NAME}.csv")
+    fig = _figure(by_class, by_cell)
+    return write_outputs(NAME, out, {
+        "plan": {"cells": [list(c) for c in p["cells"]], "seeds": len(seed_list),
+                 "horizon": p["horizon"], "grid": ATLAS_GRID, "certify": CERTIFY,
+                 "excluded": {f"{g}{n}": v for (g, n), v in EXCLUDED.items()},
+                 "information_model": MODEL},
+        "run": run, "by_class": by_class, "by_cell": by_cell,
+        "estimate": estimate(rows), "wall_time_s": time.perf_counter() - t0}, fig)
+
+
+def _figure(by_class, by_cell):
+    """Median saving (10-90 % over seeds) of every rule family per class."""
+    kinds = sorted({d["kind"] for d in by_class})
+    fig, axes = plt.subplots(1, len(kinds), figsize=(5.2 * len(kinds), 3.8), squeeze=False,
+                             layout="constrained")
+    for ax, kind in zip(axes[0], kinds, strict=True):
+        ds = [d for d in by_class if d["kind"] == kind and d["saving"]["median"] is not None]
+        y = np.arange(len(ds))
+        med = [d["saving"]["median"] for d in ds]
+        lo = [d["saving"]["median"] - d["saving"]["p10"] for d in ds]
+        hi = [d["saving"]["p90"] - d["saving"]["median"] for d in ds]
+        ax.errorbar(med, y, xerr=[lo, hi], fmt="o", color="k", capsize=3)
+        ax.axvline(1.0, color="0.5", ls=":")
+        ax.set_yticks(y)
+        ax.set_yticklabels([f"{d['rule']} ({'listens' if d['listening'] else 'no listening'})"
+                            for d in ds], fontsize=8)
+        ax.set_xscale("log")
+        ax.set_xlabel("saving x = best schedule / rule (certified front), median over e")
+        ax.set_title(f"{kind}: median and 10-90 % over cells and seeds", fontsize=9)
     return fig
-
-
-if __name__ == "__main__":
-    res = main(quick=True)
-    print(json.dumps(res["by_rule"], indent=1, default=str))

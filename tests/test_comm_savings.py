@@ -1,13 +1,12 @@
-"""The comm_savings atlas (quick mode): sweep-backed, resumable, baselines that meet."""
+"""The comm_savings atlas (quick mode): fronts per (cell, seed), resumable, aggregates
+that follow from the stored rows, a stored row against a fresh comparison."""
 
-import csv
 import json
-import math
 
+import numpy as np
 import pytest
 
-import optform
-from optform.analysis import FinalErrorCriterion
+from optform.analysis import compare_schedules
 
 study = pytest.importorskip("studies.comm_savings")
 
@@ -26,14 +25,15 @@ def test_outputs_and_aggregates(quick):
     json.loads((out / "comm_savings.json").read_text(),
                parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
     p = study.plan(True)
-    assert [r["rule"] for r in numbers["by_rule"]] == sorted(p["rules"])
-    for r in numbers["by_rule"]:
-        assert r["runs"] == len(p["graphs"]) * len(p["kinds"]) * p["seeds"]
-        assert r["ratio_p10"] <= r["ratio_median"] <= r["ratio_p90"]
-        assert r["bound_median"] >= r["ratio_median"]  # the next grid value fails
-    assert numbers["sweep"]["failed"] == 0
-    assert all(v["verdict"] in ("CERTIFIED", "REFUTED", "UNKNOWN")
-               for v in numbers["verdicts"].values())
+    assert numbers["run"]["stored"] == len(p["cells"]) * p["seeds"]
+    for d in numbers["by_cell"]:
+        assert d["seeds"] == p["seeds"]
+        s = d["saving"]
+        if s["n"]:
+            assert s["p10"] <= s["median"] <= s["p90"]
+    kinds = {d["kind"] for d in numbers["by_class"]}
+    assert kinds == {"uniform", "sawtooth", "displaced"}
+    assert numbers["estimate"]["rows"] == len(study.cells()) * 50
 
 
 def test_a_rerun_resumes_without_running_anything(quick, capsys):
@@ -44,32 +44,53 @@ def test_a_rerun_resumes_without_running_anything(quick, capsys):
     assert cli(["study", "comm_savings", "--quick", "--resume", "--out", str(out),
                 "--json"]) == 0
     again = json.loads(capsys.readouterr().out)["comm_savings"]
-    assert again["sweep"]["ran"] == 0 and again["sweep"]["cases"] == numbers["sweep"]["cases"]
-    assert again["by_rule"] == json.loads(json.dumps(numbers["by_rule"]))
+    assert again["run"]["ran"] == 0 and again["run"]["stored"] == numbers["run"]["stored"]
+    assert again["by_cell"] == json.loads(json.dumps(numbers["by_cell"]))
 
 
-def test_tuned_common_periods_meet_the_rule_in_an_independent_run(quick):
-    """Re-simulate each tuned common period (a fresh Scenario from the cell's dict and
-    seed) and check it against the rule's final error and settling time."""
+def test_a_stored_row_against_a_fresh_comparison(quick):
+    """Re-run one (cell, seed) from its definition, in this process, certifying afresh:
+    the stored savings are those of the fresh fronts."""
     out, _ = quick
+    from optform.sweep import ResultStore
+
+    with ResultStore(out / "comm_savings.sqlite") as st:
+        row = next(r for r in st.rows(sweep=study.NAME)
+                   if r["stats"]["cell"] == "ring4_displaced" and r["seed"] == 1)
     p = study.plan(True)
-    crit = FinalErrorCriterion()
-    rows = list(csv.DictReader((out / "comm_savings_cases.csv").open()))
-    checked = 0
-    for r in rows:
-        if r["type"] != "rule" or not r.get("common_period_parameter"):
-            continue
-        g, n = next((g, n) for g, n in p["graphs"] if r["cell"].startswith(f"{g}{n}_"))
-        base = study.base_scenario(g, n, r["kind"], p["horizon"], p["leg"])
-        sc = optform.Scenario.from_dict({**base, "seed": int(r["seed"]),
-                                         "communication": {"model": "periodic", "period":
-                                                           float(r["common_period_parameter"])}})
-        res = optform.simulate(sc, progress=False)
-        assert res.stats["surfacings"] == int(r["common_period_surfacings"])
-        target = {"final": float(r["final_error"]), "initial": res.stats["initial_error"],
-                  "settling": float(r["settling"]) if r["settling"] else None}
-        assert crit.meets(crit.measure(res), target)
-        assert math.isclose(float(r["common_period_ratio"]),
-                            int(r["surfacings"]) / int(r["common_period_surfacings"]))
-        checked += 1
-    assert checked >= 6
+    sc = study.cell_scenario("ring", 4, "displaced", 1, p["horizon"], p["leg"])
+    assert np.linalg.norm(sc.initial - sc.formation.positions(0.0)) == pytest.approx(
+        study.RADIUS)
+    cmp = compare_schedules(sc, rules=study.rule_families("ring", 4),
+                            baselines=study.FAMILIES, certify_options=study.CERTIFY)
+    for fam, stored in row["stats"]["families"].items():
+        fresh = cmp.saving(fam)
+        for k in ("median", "min", "max", "below_fraction", "oracle_ratio"):
+            assert stored[k] == (pytest.approx(fresh[k]) if fresh[k] is not None else None), k
+        assert stored["levels"] == {k: (pytest.approx(v) if v is not None else None)
+                                    for k, v in fresh["levels"].items()}
+
+
+def test_the_aggregates_are_medians_of_the_rows(quick):
+    out, numbers = quick
+    from optform.sweep import ResultStore
+
+    with ResultStore(out / "comm_savings.sqlite") as st:
+        rows = st.rows(sweep=study.NAME)
+    for d in numbers["by_class"]:
+        vals = [r["stats"]["families"][d["rule"]]["median"] for r in rows
+                if r["stats"]["kind"] == d["kind"]]
+        vals = [v for v in vals if v is not None]
+        if vals:
+            assert d["saving"]["median"] == pytest.approx(float(np.median(vals)))
+        assert d["overlap"] == len(vals)
+
+
+def test_cells_are_the_documented_atlas():
+    full = study.cells()
+    assert len(full) == (5 * 3 + 1) * 3
+    assert ("figure3", 5, "displaced") in full and ("complete", 50, "sawtooth") in full
+    fams = study.rule_families("complete", 50)
+    hub = next(f for f in fams if f.rule == "hub")
+    assert 0.0 not in hub.grid["epsilon"]  # EXCLUDED: the hub rule without a dead band
+    assert all(0.0 in f.grid["epsilon"] for f in study.rule_families("ring", 10))

@@ -1,10 +1,12 @@
-"""``optform demo``: the table of compare_schedules on [P] Fig 16, its files and its JSON."""
+"""``optform demo``: the fronts of [P] Fig 16 and two uneven-activity classes, the
+headline, its files, its JSON and a table a control researcher reads at a glance."""
 
 import json
+import math
 
 import pytest
 
-from optform.analysis import ScheduleComparison
+from optform.analysis import ScheduleComparison, pareto_front
 
 demo = pytest.importorskip("studies._demo")
 
@@ -15,60 +17,104 @@ def quick(tmp_path_factory):
     return out, demo.main(out, quick=True, as_json=True)
 
 
-def test_files_and_one_json_row_per_scheme(quick):
+def _comparisons(numbers) -> dict:
+    return {name: ScheduleComparison.load(c["comparison_file"])
+            for name, c in numbers["classes"].items()}
+
+
+def test_files_and_the_json(quick):
     out, numbers = quick
-    for name in ("demo.png", "demo.json", "demo_fig16.gif", "demo_savings.png",
-                 "demo_comparison.json"):
+    for name in ("demo.png", "demo.json", "demo_fig16.gif", "demo_fronts.png"):
         assert (out / name).is_file(), name
 
     def refuse(name):
         raise AssertionError(f"{name} in the demo's JSON")
 
     doc = json.loads((out / "demo.json").read_text(), parse_constant=refuse)
-    cmp = ScheduleComparison.load(out / "demo_comparison.json")
-    assert set(doc["runs"]) == {r.label for r in cmp.rows}
-    rules = [r for r in cmp.rows if r.kind == "rule"]
-    assert len(rules) == 9 and len(cmp.rows) == 9 * 4  # 3 baseline families per rule
-    for label, row in doc["runs"].items():
-        assert row["surfacings"] == sum(row["surfacings_per_vehicle"])
-        assert row["surfacings"] == row["broadcasts"] + row["listens"]
-        assert 0 <= row["fraction_submerged"] <= 1
-        assert row["time_at_surface_s"] == pytest.approx(0.1 * row["surfacings"])
-        if row["kind"] == "baseline":
-            assert row["meets"] is True, label
-            assert row["verdict_source"].startswith("schedule fact")
-        else:
-            assert row["verdict_source"] == "certify_trigger"
+    assert list(doc["classes"]) == list(demo.CLASSES)
+    assert doc["information_model"]["name"] == demo.INFORMATION_MODEL
+    assert "turns" in doc["information_model"]["text"]
+    assert set(doc["headline"]) == {"rule", "listening", "verdict", "saving_median",
+                                    "saving_range"}
+    assert doc["fronts"] == doc["classes"][demo.HEADLINE_CLASS]["fronts"]
     assert doc["tracking"]["limits_respected"] is True
-    assert doc["tracking"]["references"] == "zdrift eps=0.02"
 
 
-def test_the_headline_states_its_numbers(quick):
+def test_the_headline_follows_from_the_stored_rows(quick):
     _, numbers = quick
+    cmps = _comparisons(numbers)
+    cmp = cmps[demo.HEADLINE_CLASS]
     head = numbers["headline"]
-    row = numbers["runs"][head["rule"]]
-    assert row["verdict"] == "CERTIFIED"
-    assert head["factor"] == pytest.approx(head["baseline_surfacings"] / head["surfacings"])
-    # 30 s: the transient dominates and the saving stays below 2x; the text says so
-    assert ("not reached" in numbers["headline_text"]) == (head["factor"] < 2.0)
-    assert str(head["surfacings"]) in numbers["headline_text"]
-    lb = numbers["lower_bound_common_period"]["surfacings"]
-    assert lb == 4 * int(30.0 / 0.8)  # N floor(T / tau*), tau* = 2/(K lambda_max) = 0.8 s
-    for r in numbers["runs"].values():
-        if r["family"] in ("common period", "common period + breaks"):
-            assert r["surfacings"] >= lb
+    assert head == json.loads(json.dumps(cmp.headline()))
+    assert head["listening"] is False and head["verdict"] == "CERTIFIED"
+    lo, hi = head["saving_range"]
+    assert lo <= head["saving_median"] <= hi
+    # the best certified rule without listening: no other such family saves more
+    for s in cmp.savings():
+        if (s["kind"] == "rule" and s["listening"] is False and s["front"] == "certified"
+                and s["against"] == "best schedule" and s["median"] is not None):
+            assert s["median"] <= head["saving_median"]
+    rows = {r.family: r for r in cmp.rule_rows()}
+    assert rows[head["rule"]].listening is False
+    # the text states the numbers and whether the 2x target is met
+    assert f"{head['saving_median']:.2f}x" in numbers["headline_text"]
+    assert ("is met" in numbers["headline_text"]) == (head["saving_median"] >= 2.0)
 
 
-def test_the_dead_band_sensitivity_is_reported(quick):
+def test_every_front_in_the_json_is_a_pareto_front_of_certified_points(quick):
     _, numbers = quick
-    rows = {r["rule"]: r for r in numbers["sensitivity"]["rows"]}
-    eps = [f * demo.EPSILON for f in demo.EPSILON_FACTORS]
-    zd = [rows[f"zdrift eps={e:.3g}"] for e in eps]
-    assert len(zd) == 5 and all(r["factor_common"] is not None for r in zd)
-    # a larger dead band holds a coarser error with fewer surfacings
-    assert [r["surfacings"] for r in zd] == sorted((r["surfacings"] for r in zd), reverse=True)
-    assert zd[0]["mean_error"] < zd[-1]["mean_error"]
-    # without surfacing at the turns the idle fleet loses the formation
-    same = rows[f"zdrift eps={demo.EPSILON:.3g}"]
-    assert rows[demo.NO_BREAKS_LABEL]["mean_error"] > 100 * same["mean_error"]
-    assert demo.EPSILON == pytest.approx(0.02)  # 1 % of the 2 m diamond, not tuned
+    for name, cmp in _comparisons(numbers).items():
+        fronts = numbers["classes"][name]["fronts"]
+        for fam, entry in fronts.items():
+            for which in ("all", "certified"):
+                if which not in entry:
+                    continue
+                f = entry[which]
+                pool = [r for r in (cmp.schedule_rows() if fam == "best schedule" else
+                                    [r for r in cmp.rows if r.family == fam])
+                        if r.on_front and (which == "all" or r.verdict == "CERTIFIED")]
+                keep = pareto_front([(r.surfacings, r.error) for r in pool])
+                assert f["labels"] == [pool[k].label for k in keep], (name, fam, which)
+                assert all(cmp.row(lab).verdict == "CERTIFIED" for lab in f["labels"]
+                           if which == "certified")
+        for r in cmp.rule_rows():
+            assert r.verdict_source == "certify_trigger"
+        for r in cmp.schedule_rows():
+            assert r.verdict_source.startswith("schedule fact") and r.phases == 8
+
+
+def test_the_unicycles_chase_the_design_point_of_the_headline_rule(quick):
+    _, numbers = quick
+    cmp = _comparisons(numbers)[demo.HEADLINE_CLASS]
+    point = demo.design_point(cmp, numbers["headline"]["rule"])
+    assert numbers["tracking"]["references"] == point.label
+    front = cmp.front(numbers["headline"]["rule"], certified=True)
+    level = cmp.levels["1 % R"]
+    assert abs(math.log(point.error / level)) == min(abs(math.log(e / level))
+                                                      for e in front.errors)
+
+
+def test_the_table_says_its_units_and_explains_every_abbreviation(quick):
+    _, numbers = quick
+    cmps = _comparisons(numbers)
+    text = demo.savings_table(cmps)
+    head = next(line for line in text.splitlines() if line.startswith("class / rule"))
+    assert "(m)" in head and "at 1 cm" in head and "at 2 cm" in head and "at 10 cm" in head
+    legend = text.split("legend:")[1]
+    for word in ("listens =", "common e range", "median", "below", "at <level>",
+                 "/oracle", "R = 2 m"):
+        assert word in legend, word
+    assert "information model: held velocity, every scheme surfaces" in text
+    for name in demo.CLASSES:
+        assert name in text
+    ft = demo.front_table(cmps[demo.HEADLINE_CLASS], numbers["headline"])
+    assert "error e (m)" in ft and "longest dive (s)" in ft and "longest dive:" in ft
+
+
+def test_the_classes_differ_where_their_activity_does(quick):
+    _, numbers = quick
+    cmps = _comparisons(numbers)
+    fig16, displaced, dwell = (cmps[c] for c in demo.CLASSES)
+    assert displaced.rule_rows()[0].initial_error == pytest.approx(demo.RADIUS)
+    assert dwell.scenario["path"] == "Waypoints" and dwell.scenario["breaks"] == [15.0]
+    assert fig16.scenario["breaks"] == [15.0, 30.0]

@@ -187,7 +187,7 @@ def test_the_expected_names():
     b = _builtin()
     assert set(b["formation law"]) == {"displacement", "transformed", "weighted"}
     assert set(b["path"]) == {"stationary", "circle", "ellipse", "sawtooth", "sine",
-                              "moving_target"}
+                              "moving_target", "waypoints"}
     assert set(b["formation shape"]) == {"line", "polygon", "diamond", "hexagon"}
     assert set(b["communication model"]) == {"continuous", "periodic", "individual",
                                              "periodic_breaks",

@@ -48,28 +48,34 @@ RING4 = named("ring", 4)
 def _comparison() -> ScheduleComparison:
     """A comparison built from rows (what compare_schedules returns, without the runs:
     the protocol only sees the rows)."""
-    base = dict(model={"model": "common_period", "period": 0.5}, broadcasts=0,
+    base = dict(model={"model": "periodic", "period": 0.5}, broadcasts=0,
                 surfacings_per_vehicle=(10, 10, 10, 10), mean_error=0.1, peak_error=0.4,
                 initial_error=2.0, turn_peaks=(0.3,), convergence_time=None,
                 max_interval=0.5, settle=1.0, end=10.0)
     rows = (
         SchemeRow(label="dfj", kind="rule", family="dfj", surfacings=20, listens=20,
-                  verdict="CERTIFIED", verdict_source="certify_trigger",
-                  claim="V non-increasing", lyapunov_increases=0,
-                  **{**base, "model": {"model": "dfj", "tau_max": math.inf}}),
-        SchemeRow(label="dfj: common period", kind="baseline", family="common period",
-                  tuned_to="dfj", parameter=0.5, meets=True, surfacings=40, listens=40,
-                  verdict="STABLE", verdict_source="schedule", bracket=(0.5, 0.55), **base),
-        SchemeRow(label="dfj: individual periods", kind="baseline",
-                  family="individual periods", tuned_to="dfj", parameter=0.9, meets=False,
-                  surfacings=12, listens=12, verdict="UNKNOWN", verdict_source="schedule",
-                  **{**base, "mean_error": math.nan}),
+                  error=0.4, verdict="CERTIFIED", verdict_source="certify_trigger",
+                  claim="V non-increasing", lyapunov_increases=0, listening=True,
+                  params={"sigma": 0.5}, **{**base, "model": {"model": "dfj",
+                                                               "tau_max": math.inf}}),
+        SchemeRow(label="common period tau=0.5 s", kind="schedule", family="common period",
+                  parameter=0.5, surfacings=40, listens=0, error=0.3, phases=2,
+                  phase_errors=(0.3, 0.2), verdict="STABLE", verdict_source="schedule fact",
+                  **base),
+        SchemeRow(label="common period tau=0.7 s", kind="schedule", family="common period",
+                  parameter=0.7, surfacings=30, listens=0, error=0.6, phases=2,
+                  phase_errors=(0.6, 0.5), verdict="STABLE", verdict_source="schedule fact",
+                  **base),
+        SchemeRow(label="common period tau=0.9 s", kind="schedule", family="common period",
+                  parameter=0.9, surfacings=12, listens=0, error=math.nan, phases=2,
+                  failure="NumericalError: made up", verdict="UNKNOWN",
+                  verdict_source="schedule fact", **{**base, "mean_error": math.nan}),
     )
     return ScheduleComparison(scenario={"name": "mini", "vehicles": 4, "horizon": 10.0},
-                              criterion={"text": "mean |e| after 1 s"},
-                              tuning={"points": 5}, rows=rows,
+                              criterion={"text": "peak |e| after 1 s"},
+                              grid={"phases": 2}, rows=rows,
                               lower_bound={"surfacings": 36, "tau_star": 1.1},
-                              wall_time_s=0.25)
+                              levels={"1 % R": 0.4}, wall_time_s=0.25)
 
 
 @pytest.fixture(scope="module")

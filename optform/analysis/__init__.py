@@ -20,8 +20,10 @@
   :func:`max_tau_lmi` / :func:`max_certified_tau`: LMI certificates (cvxpy +
   CLARABEL, re-checked with numpy) for asynchronous and synchronous sampling and for
   trigger conditions.
-* :func:`compare_schedules`: rules against common / individual periods tuned to the
-  same error, each verdict from :func:`certify_trigger`.
+* :func:`compare_schedules`: fronts of surfacings against error for every rule over its
+  parameters, every schedule over its periods (worst over phases) and the oracle, and
+  the saving between them at equal error; each rule point's verdict from
+  :func:`certify_trigger`.
 """
 
 from ._certify import TriggerCertificate, certify_schedule, certify_trigger, max_certified_tau
@@ -43,24 +45,34 @@ from ._monodromy import (
     sufficient_periods,
 )
 from ._savings import (
+    DEFAULT_RULES,
+    EPSILON_FACTORS,
     EPSILON_FRACTION,
+    KAPPAS,
+    LEVEL_FRACTIONS,
+    ORACLE,
+    PHASES,
     SETTLE_FRACTION,
+    SIGMAS,
     CommonPeriodFamily,
     ErrorCriterion,
-    FinalErrorCriterion,
+    Front,
     IndividualPeriodsFamily,
-    PeriodicWithBreaksFamily,
+    InformationModel,
+    RuleFamily,
     ScheduleComparison,
     SchemeRow,
-    Tuning,
     compare_schedules,
     default_baselines,
     default_epsilon,
-    default_rules,
+    default_grid,
+    default_levels,
+    default_rule_families,
+    front_saving,
+    pareto_front,
+    rule_label,
     rule_verdict,
-    scan_values,
     schedule_context,
-    select_tuned,
 )
 from ._sdp import SDPCertificate, certified_rate, sdp_decay_rate
 from ._symbolic import (
@@ -91,10 +103,12 @@ __all__ = [
     "certify_trigger", "certify_schedule", "max_certified_tau", "TriggerCertificate",
     "asynchronous_lmi", "synchronous_lmi", "trigger_lmi", "max_tau_lmi", "LMICertificate",
     "TauMaxCertificate",
-    "compare_schedules", "ScheduleComparison", "SchemeRow", "ErrorCriterion", "Tuning",
-    "CommonPeriodFamily", "PeriodicWithBreaksFamily", "IndividualPeriodsFamily",
-    "default_rules", "default_baselines", "default_epsilon", "EPSILON_FRACTION", "SETTLE_FRACTION",
-    "FinalErrorCriterion", "scan_values", "select_tuned", "schedule_context", "rule_verdict",
+    "compare_schedules", "ScheduleComparison", "SchemeRow", "ErrorCriterion", "InformationModel",
+    "RuleFamily", "CommonPeriodFamily", "IndividualPeriodsFamily", "Front", "pareto_front",
+    "front_saving", "default_grid", "default_levels", "default_rule_families",
+    "default_baselines", "default_epsilon", "rule_label", "schedule_context", "rule_verdict",
+    "EPSILON_FRACTION", "SETTLE_FRACTION", "PHASES", "SIGMAS", "EPSILON_FACTORS", "KAPPAS",
+    "LEVEL_FRACTIONS", "DEFAULT_RULES", "ORACLE",
 ]
 
 # public so that tests and users need no private module (issue 13 item 6)

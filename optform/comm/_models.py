@@ -295,7 +295,7 @@ class CommonPeriod(_Phased, SampledModel):
         object.__setattr__(self, "offset", _check_offset(self.offset, self.period))
 
     def schedule(self, state, surfaced, t):
-        if t < self.offset * (1 - 1e-12):
+        if t < self.offset - _SAME_TIME * max(1.0, self.offset):
             return Schedule(surfaced, np.full(surfaced.size, self.offset))
         k = np.rint((t - self.offset) / self.period)
         return Schedule(surfaced, np.full(surfaced.size, self.offset + (k + 1) * self.period))
@@ -322,7 +322,8 @@ def _phased_grid(period: float, offset: float, upto: float) -> np.ndarray:
     multiplication, so that no error accumulates)."""
     steps = int(np.floor((upto - offset) / period * (1 + 1e-15) + 1e-9))
     grid = offset + np.arange(max(steps, -1) + 1, dtype=float) * period
-    return grid if offset == 0.0 else np.r_[0.0, grid]
+    # a time within _SAME_TIME of the deployment is the deployment
+    return np.r_[0.0, grid[grid > _SAME_TIME * np.maximum(1.0, grid)]]
 
 
 #: times closer than this (relative to ``max(1, t)``) are one surfacing time

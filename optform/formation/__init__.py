@@ -29,6 +29,7 @@ from ._paths import (
     Sawtooth,
     Sine,
     Stationary,
+    Waypoints,
     path_from_dict,
 )
 from ._shapes import SHAPES, custom, diamond, hexagon, line, polygon
@@ -37,5 +38,5 @@ __all__ = [
     "Formation", "FormationLaw", "Displacement", "Transformed", "Weighted", "LAWS",
     "law_from_name", "transformed_laplacian", "weighted_matrix", "formation_direction",
     "Path", "Stationary", "Circle", "Ellipse", "Sawtooth", "Sine", "MovingTarget",
-    "path_from_dict", "PATHS", "line", "polygon", "diamond", "hexagon", "custom", "SHAPES",
+    "Waypoints", "path_from_dict", "PATHS", "line", "polygon", "diamond", "hexagon", "custom", "SHAPES",
 ]

@@ -17,7 +17,7 @@ from .._validation import as_float_array, check_positive, check_real, describe
 from ..errors import InvalidParameterError, ShapeMismatchError
 
 __all__ = ["Path", "Stationary", "Circle", "Ellipse", "Sawtooth", "Sine", "MovingTarget",
-           "path_from_dict", "PATHS"]
+           "Waypoints", "path_from_dict", "PATHS"]
 
 #: paths of the formation centre by name (``[formation.path] kind = "..."``)
 PATHS = Registry("path", key="kind")
@@ -280,7 +280,103 @@ class MovingTarget(Path):
         return (self._eval(self.function, t + h) - self._eval(self.function, t - h)) / (2 * h)
 
 
-for _path in (Stationary, Circle, Ellipse, Sawtooth, Sine, MovingTarget):
+@dataclass(frozen=True)
+class Waypoints(Path):
+    """Stop and go: the centre leaves ``points[0]`` at ``t = 0``, moves in a straight line
+    to each next point at ``speed`` (m/s) and holds still there for ``dwell`` seconds
+    before it leaves for the next one; after the last point it holds still for ever
+    (a survey that stops on station). Piecewise linear: the velocity jumps at every
+    arrival and every departure, which are its :meth:`turn_times`; it is zero while the
+    formation holds still, so a rule with a dead band can stop surfacing there while a
+    schedule keeps surfacing.
+
+    Parameters
+    ----------
+    points : (K, d) array_like, K >= 2
+        Waypoints (m), consecutive ones distinct, ``d`` in 1..3.
+    speed : float > 0
+        Speed on every leg (m/s).
+    dwell : float >= 0
+        Time held at each waypoint after the first (s).
+
+    Examples
+    --------
+    >>> p = Waypoints(points=[[0.0, 0.0], [3.0, 4.0], [3.0, 0.0]], speed=1.0, dwell=2.0)
+    >>> p.turn_times(20.0).tolist()  # arrive 5, leave 7, arrive 11
+    [5.0, 7.0, 11.0]
+    >>> p.center(6.0).tolist(), p.velocity(6.0).tolist(), p.velocity(8.0).tolist()
+    ([3.0, 4.0], [0.0, 0.0], [0.0, -1.0])
+    """
+
+    points: tuple = ((0.0, 0.0), (10.0, 0.0))
+    speed: float = 0.5
+    dwell: float = 10.0
+    name = "waypoints"
+    piecewise_linear = True
+
+    def __post_init__(self):
+        pts = as_float_array("points", self.points, ndim=2)
+        if pts.shape[0] < 2 or not 1 <= pts.shape[1] <= 3:
+            raise ShapeMismatchError(
+                f"points has shape {pts.shape}: expected (K, d) with K >= 2 waypoints of "
+                "d = 1, 2 or 3 coordinates")
+        legs = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        if np.any(legs == 0):
+            k = int(np.argmax(legs == 0))
+            raise InvalidParameterError(
+                f"points[{k}] and points[{k + 1}] are the same point: expected distinct "
+                "consecutive waypoints (a longer stop is a larger dwell)")
+        object.__setattr__(self, "points", tuple(tuple(float(v) for v in p) for p in pts))
+        object.__setattr__(self, "speed", check_positive("speed", self.speed))
+        dwell = check_real("dwell", self.dwell)
+        if dwell < 0:
+            raise InvalidParameterError(f"dwell={describe(self.dwell)} is invalid: expected "
+                                        "seconds >= 0")
+        object.__setattr__(self, "dwell", dwell)
+
+    @property
+    def dim(self):
+        return len(self.points[0])
+
+    def _knots(self) -> tuple[np.ndarray, np.ndarray]:
+        """Times of every arrival and departure and the positions there: ``(2K-2,)`` and
+        ``(2K-2, d)`` (the first departure at 0, the last arrival last)."""
+        pts = np.asarray(self.points)
+        legs = np.linalg.norm(np.diff(pts, axis=0), axis=1) / self.speed
+        times, where = [0.0], [pts[0]]
+        t = 0.0
+        for k, dt in enumerate(legs):
+            t += dt
+            times.append(t)
+            where.append(pts[k + 1])
+            if k + 1 < len(legs):
+                t += self.dwell
+                times.append(t)
+                where.append(pts[k + 1])
+        return np.asarray(times), np.asarray(where)
+
+    def turn_times(self, t_end):
+        times, _ = self._knots()
+        t = np.unique(times[1:])  # a zero dwell: arrival and departure are one break
+        return t[t <= t_end]
+
+    def center(self, t):
+        t, _ = _times(t)
+        times, where = self._knots()
+        return np.stack([np.interp(t, times, where[:, k]) for k in range(where.shape[1])],
+                        axis=-1)
+
+    def velocity(self, t):
+        t, scalar = _times(t)
+        times, where = self._knots()
+        slope = np.diff(where, axis=0) / np.maximum(np.diff(times), 1e-300)[:, None]
+        seg = np.searchsorted(times, t, side="right") - 1  # right-continuous at a break
+        inside = (seg >= 0) & (seg < times.size - 1)
+        v = slope[np.clip(seg, 0, times.size - 2)]
+        return np.where(np.asarray(inside)[..., None], v, 0.0)
+
+
+for _path in (Stationary, Circle, Ellipse, Sawtooth, Sine, MovingTarget, Waypoints):
     PATHS.register(_path)
 
 

@@ -1,5 +1,7 @@
-"""compare_schedules: rules against schedules tuned to the same error, verdicts from
-certify_trigger, the record protocol."""
+"""compare_schedules as fronts: Pareto fronts (a hypothesis property), the saving between
+fronts against brute force, a schedule's error as the worst over its phases against an
+independent sampled-data simulation, every rule point's verdict from certify_trigger,
+one information model per comparison, the record protocol."""
 
 import json
 import math
@@ -7,37 +9,42 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import optform
 from optform.analysis import (
+    PHASES,
     CommonPeriodFamily,
     ErrorCriterion,
-    FinalErrorCriterion,
+    Front,
     IndividualPeriodsFamily,
-    PeriodicWithBreaksFamily,
+    InformationModel,
+    RuleFamily,
     ScheduleComparison,
-    Tuning,
     compare_schedules,
-    default_baselines,
-    default_rules,
-    scan_values,
-    select_tuned,
+    default_grid,
+    default_levels,
+    front_saving,
+    pareto_front,
 )
-from optform.comm import Clamp, CommonPeriod, HubPromise, PaperRule, ZDrift, model_from_dict
-from optform.errors import InvalidParameterError, ResultFileError
+from optform.comm import CommonPeriod, HubPromise, PeriodicWithBreaks, ZDrift
+from optform.errors import InvalidParameterError, ResultFileError, UnknownNameError
 from optform.formation import Formation, Sawtooth, diamond
 from optform.graphs import named, ring
 
-FAST = Tuning(grid=8, steps=5)
+FAST_PERIODS = CommonPeriodFamily(count=8, refine=3)
+SMALL = {"sigma": (0.5, 0.9), "epsilon": (0.0, 0.005, 0.02, 0.08)}
+RNG16 = np.random.default_rng(16).uniform(-5, 5, (4, 2)) - 3.0
+#: the mini scenario's error window: [16 s, 24 s], after its transient
+CRIT = ErrorCriterion(settle=16.0)
 
 
 def _sawtooth(horizon=24.0):
-    """Fig 16 in miniature: a diamond on a sawtooth with 8 s legs, ring of 4, K = 0.5."""
-    rng = np.random.default_rng(16)
+    """[P] Fig 16 in miniature: a diamond on a sawtooth with 8 s legs, ring of 4, K = 0.5."""
     return optform.Scenario(
         topology=ring(4), formation=Formation(diamond(2.0), Sawtooth(0.5, 4.0, 8.0)),
-        initial=rng.uniform(-5, 5, (4, 2)) - 3.0, gain=0.5, horizon=horizon, samples=121,
-        name="mini_fig16")
+        initial=RNG16, gain=0.5, horizon=horizon, samples=121, name="mini_fig16")
 
 
 def _stationary(horizon=12.0):
@@ -49,233 +56,334 @@ def _stationary(horizon=12.0):
 @pytest.fixture(scope="module")
 def mini():
     sc = _sawtooth()
-    rules = {"zdrift eps": ZDrift(sigma=0.5, epsilon=0.02), "hub": HubPromise(sigma=0.5)}
-    fams = [CommonPeriodFamily(), PeriodicWithBreaksFamily(), IndividualPeriodsFamily()]
-    return sc, compare_schedules(sc, rules=rules, baselines=fams, tuning=FAST,
-                                 certify_options={"trials": 2, "horizon": 5.0})
+    fams = [RuleFamily("hub", grid=SMALL), RuleFamily("zdrift", grid=SMALL)]
+    return sc, compare_schedules(sc, rules=fams, baselines=[FAST_PERIODS], criterion=CRIT,
+                                 certify_options={"trials": 1, "horizon": 5.0})
 
 
-def _independent_errors(scenario, model, settle):
-    """|x - x_f| of a fresh run of ``model``, built from its scenario-file form, on a dense
-    uniform grid (an independent reading of the criterion: the mean by plain averaging)."""
-    sc = scenario.resolved().replace(communication=model_from_dict(model))
-    res = optform.simulate(sc, progress=False)
-    t = np.linspace(settle, sc.horizon, 40 * int(sc.horizon) + 1)
-    e = np.linalg.norm((res.positions_at(t) - sc.formation.positions(t)).reshape(t.size, -1),
-                       axis=1)
-    return float(e.mean()), float(e.max()), res
+# ---------------------------------------------------------------- fronts (pure)
+def _dominated(p, q) -> bool:
+    """q dominates p."""
+    return q[0] <= p[0] and q[1] <= p[1] and (q[0] < p[0] or q[1] < p[1])
 
 
-def test_tuned_baselines_meet_the_error_of_their_rule(mini):
-    sc, cmp = mini
-    crit = ErrorCriterion()
-    settle = crit.settle_time(sc.horizon)
-    checked = 0
-    for rule in cmp.rule_rows():
-        for b in cmp.baselines_for(rule.label):
-            assert b.meets, b.label
-            # the stored values, and an independent run and reading of them
-            assert b.mean_error <= rule.mean_error + 1e-9 * rule.initial_error
-            assert b.peak_error <= rule.peak_error + 1e-9 * rule.initial_error
-            mean, peak, res = _independent_errors(sc, b.model, settle)
-            assert res.stats["surfacings"] == b.surfacings
-            assert mean <= rule.mean_error * 1.01 + 1e-9 * rule.initial_error
-            assert peak <= rule.peak_error + 1e-9 * rule.initial_error  # dense grid <= exact peak
-            assert mean == pytest.approx(b.mean_error, rel=2e-2, abs=1e-12)
-            checked += 1
-    assert checked == 6
+points_st = st.lists(st.tuples(st.integers(1, 60), st.sampled_from(
+    [0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, math.nan])), min_size=0, max_size=25)
 
 
-def test_the_tuning_is_tight(mini):
-    """The bisection's upper end (the smallest larger value tried) misses the rule's error,
-    within 10 %: tuned means the best of the family found, not just a member that meets."""
-    sc, cmp = mini
-    crit = ErrorCriterion()
-    ctx_fam = {CommonPeriodFamily.label: CommonPeriodFamily(),
-               PeriodicWithBreaksFamily.label: PeriodicWithBreaksFamily(),
-               IndividualPeriodsFamily.label: IndividualPeriodsFamily()}
-    checked = 0
-    for rule in cmp.rule_rows():
-        target = {"mean": rule.mean_error, "peak": rule.peak_error,
-                  "initial": rule.initial_error}
-        for b in cmp.baselines_for(rule.label):
-            lo, hi = b.bracket  # the largest value that meets, the next one tried (fails)
-            if hi is None:
-                continue
-            model = _model_of(ctx_fam[b.family], hi, b)
-            res = optform.simulate(sc.resolved().replace(communication=model), progress=False)
-            got = crit.measure(res, sc.resolved().formation, sc.horizon,
-                               sc.formation.path.turn_times(sc.horizon))
-            assert not crit.meets(got, target), (b.label, hi)
-            assert hi / lo < 1.1  # bisected
-            checked += 1
-    assert checked >= 4
+@settings(max_examples=300, deadline=None)
+@given(points_st)
+def test_a_front_keeps_exactly_the_non_dominated_points(points):
+    keep = pareto_front(points)
+    finite = [k for k, p in enumerate(points) if math.isfinite(p[1])]
+    kept = [points[k] for k in keep]
+    for p in kept:  # no kept point is dominated by any point
+        assert not any(_dominated(p, q) for q in (points[k] for k in finite))
+    for k in finite:  # every point left out is dominated, or a copy of a kept one
+        if k not in keep:
+            assert any(_dominated(points[k], q) or q == points[k] for q in kept)
+    assert len({tuple(p) for p in kept}) == len(kept)
+    errs = [p[1] for p in kept]
+    assert errs == sorted(errs)
+    front = Front.of("f", "rule", points, [str(k) for k in range(len(points))])
+    for e in (0.0005, 0.001, 0.003, 0.02, 0.07, 1.0):  # S(e) by brute force
+        ok = [p[0] for p in (points[k] for k in finite) if p[1] <= e]
+        assert front.at(e) == (min(ok) if ok else math.inf)
 
 
-def _model_of(fam, value, row):
-    if isinstance(fam, IndividualPeriodsFamily):
-        per = np.asarray(row.model["periods"]) * value / row.parameter
-        return optform.comm.IndividualPeriods(tuple(per))
-    if isinstance(fam, PeriodicWithBreaksFamily):
-        return optform.comm.PeriodicWithBreaks(value, breaks=row.model["breaks"])
-    return CommonPeriod(value)
+fronts_st = st.lists(st.tuples(st.integers(1, 400), st.floats(1e-4, 1.0)), min_size=1,
+                     max_size=8)
 
 
-def test_common_periods_never_beat_the_exact_lower_bound(mini):
+@settings(max_examples=200, deadline=None)
+@given(fronts_st, fronts_st)
+def test_the_saving_against_a_dense_brute_force(a, b):
+    rule = Front.of("r", "rule", a, [str(k) for k in range(len(a))])
+    sched = Front.of("s", "schedule", b, [str(k) for k in range(len(b))])
+    levels = {"low": 3e-3, "mid": 3e-2}
+    s = front_saving(rule, sched, levels)
+    lo, hi = max(rule.lo, sched.lo), min(rule.hi, sched.hi)
+    if lo > hi:
+        assert s["error_range"] is None and s["median"] is None
+        return
+    assert s["error_range"] == [lo, hi]
+    # the range is closed: both ends exactly, and every front error inside it
+    inner = np.exp(np.linspace(math.log(lo), math.log(hi), 4001))[1:-1] if hi > lo else []
+    edges = [e for e in rule.errors + sched.errors if lo < e < hi]
+    grid = np.r_[lo, inner, edges, hi] if hi > lo else np.array([lo])
+    ratio = np.array([sched.at(e) / rule.at(e) for e in grid])
+    assert s["min"] == pytest.approx(ratio.min()) and s["max"] == pytest.approx(ratio.max())
+    assert s["min"] <= s["median"] <= s["max"]
+    if hi > lo * 1.01:
+        # the median and the fraction below of the piecewise-constant ratio over log e,
+        # read off a dense grid (each piece holds at least ~40 points here or is tiny)
+        dense = ratio[1:4000]
+        assert np.mean(dense > 1) == pytest.approx(s["below_fraction"], abs=0.02)
+        q = np.sort(dense)
+        assert q[int(0.49 * q.size)] <= s["median"] * (1 + 1e-12)
+        assert s["median"] <= q[int(0.51 * q.size)] * (1 + 1e-12)
+    for k, e in levels.items():
+        want = sched.at(e) / rule.at(e) if lo <= e <= hi else None
+        assert s["levels"][k] == (pytest.approx(want) if want is not None else None)
+
+
+def test_every_reported_front_is_the_pareto_front_of_its_family(mini):
     _, cmp = mini
-    lb = cmp.lower_bound["surfacings"]
-    assert lb == 4 * math.floor(24.0 / 0.8)  # tau* = 2/(K lambda_max) = 2/(0.5 * 5)
-    for r in cmp.rows:
-        if r.family in (CommonPeriodFamily.label, PeriodicWithBreaksFamily.label):
-            assert r.surfacings >= lb
-            assert r.verdict == "STABLE" and r.parameter < 0.8
-            assert "schedule fact" in r.verdict_source
+    fronts = cmp.fronts()
+    assert set(fronts) == {"hub", "zdrift", "common period + turns", "best schedule"}
+    for fam, entry in fronts.items():
+        pool = cmp.schedule_rows() if fam == "best schedule" else [
+            r for r in cmp.rows if r.family == fam]
+        for which in ("all", "certified"):
+            if which not in entry:
+                continue
+            rows = [r for r in pool if r.on_front and (which == "all"
+                                                       or r.verdict == "CERTIFIED")]
+            f = entry[which]
+            kept = {lab: (cmp.row(lab).surfacings, cmp.row(lab).error) for lab in f["labels"]}
+            assert [kept[lab] for lab in f["labels"]] == list(
+                zip(f["surfacings"], f["errors"], strict=True))
+            for r in rows:
+                p = (r.surfacings, r.error)
+                dominated = any(_dominated(p, (q.surfacings, q.error)) for q in rows)
+                assert (r.label in kept) == (not dominated and p not in
+                                             [kept[x] for x in kept if x != r.label]), r.label
+    assert len(fronts["hub"]["all"]["labels"]) >= 3
 
 
-def test_every_verdict_comes_from_certify_trigger(monkeypatch):
+# ---------------------------------------------------------------- phases
+def _independent(scenario, times, settle):
+    """Peak and mean of |x - x_f| over [settle, T] of a synchronous schedule (every
+    vehicle surfaces at ``times``), simulated here: x_i' = x_f,i'(t_k) - K (M e(t_k))_i
+    held until the next time, M = L + I; the peak exactly (|e| is convex on each linear
+    piece, so it is at a kink), the mean on a fine grid."""
+    sc = scenario.resolved()
+    a = sc.topology.adjacency
+    a = a.toarray() if hasattr(a, "toarray") else np.asarray(a)
+    m = np.diag(a.sum(1)) - a + np.eye(len(a))
+    path, off = sc.formation.path, sc.formation.offsets
+    horizon, k = sc.horizon, sc.gain
+    turns = path.turn_times(horizon)
+    times = np.unique(np.r_[0.0, times[times <= horizon]])
+    x = np.asarray(sc.initial, dtype=float).copy()
+    kinks, errs, fine = [], [], []
+    for j, tk in enumerate(times):
+        tn = times[j + 1] if j + 1 < times.size else horizon
+        e = x - (off + path.center(tk))
+        v = path.velocity(tk)[None, :] - k * (m @ e)
+        ts = np.unique(np.r_[tk, turns[(turns > tk) & (turns < tn)], tn, settle if
+                             tk < settle < tn else tk])
+        for t in ts:
+            errs.append(np.linalg.norm(x + (t - tk) * v - (off + path.center(t))))
+            kinks.append(t)
+        g = np.linspace(tk, tn, max(int((tn - tk) * 400), 2))
+        fine += [(t, np.linalg.norm(x + (t - tk) * v - (off + path.center(t)))) for t in g]
+        x = x + (tn - tk) * v
+    kinks, errs = np.array(kinks), np.array(errs)
+    ft = np.array(sorted(fine))
+    ft = ft[ft[:, 0] >= settle]
+    mean = np.trapezoid(ft[:, 1], ft[:, 0]) / (ft[-1, 0] - ft[0, 0])
+    return float(errs[kinks >= settle].max()), float(mean), times.size - 1
+
+
+def test_the_reviewers_numbers_in_two_independent_simulations():
+    """optform demo's scenario under a common period (held velocity, nobody surfaces at
+    the turns): the peak error after T/3 jumps with the period (issue 22: 0.70 s: 0.53;
+    0.72: 0.38; 0.735: 0.61; 0.75: 0.053; 0.78: 0.52) and the tuned 0.71469 s passes
+    only because a sample falls 8 ms after the first turn; a phase of half a period
+    gives 0.41."""
+    demo = pytest.importorskip("studies._demo")
+    sc = demo.headline_scenario(60.0).resolved()
+    crit = ErrorCriterion()
+    stated = {0.70: 0.53, 0.72: 0.38, 0.735: 0.61, 0.75: 0.053, 0.78: 0.52,
+              0.71469: 0.027}
+    for tau, want in stated.items():
+        res = optform.simulate(sc.replace(communication=CommonPeriod(tau)), progress=False)
+        got = crit.measure(res, sc.formation, 60.0, sc.formation.path.turn_times(60.0))
+        times = np.arange(1, int(60 / tau * (1 + 1e-15) + 1e-9) + 1) * tau
+        peak, mean, _ = _independent(sc, times, 20.0)
+        assert got["peak"] == pytest.approx(peak, rel=1e-9)
+        assert got["mean"] == pytest.approx(mean, rel=5e-3)  # 20 points per s + kinks
+        assert round(got["peak"], 2 if want > 0.1 else 3) == want
+    half = CommonPeriod(0.71469, offset=0.5 * 0.71469)
+    res = optform.simulate(sc.replace(communication=half), progress=False)
+    assert crit.measure(res, sc.formation, 60.0)["peak"] == pytest.approx(0.408, abs=1e-3)
+
+
+def test_a_schedules_error_is_the_worst_over_its_phases(mini):
+    """Each schedule row's error against the independent simulation of every phase
+    (offsets k tau / PHASES, every vehicle surfacing at the turns too)."""
+    sc, cmp = mini
+    base = sc.resolved()
+    turns = base.formation.path.turn_times(base.horizon)
+    rows = cmp.schedule_rows()
+    picked = [rows[0], rows[len(rows) // 2], rows[-1]]
+    for r in picked:
+        tau = r.parameter
+        per_phase = []
+        counts = []
+        for k in range(PHASES):
+            times = k / PHASES * tau + np.arange(0, int(sc.horizon / tau) + 2) * tau
+            times = np.union1d(times[(times > 0) & (times <= sc.horizon)], turns)
+            peak, _, n = _independent(base, times, CRIT.settle)
+            per_phase.append(peak)
+            counts.append(4 * n)
+        assert r.phases == PHASES
+        np.testing.assert_allclose(r.phase_errors, per_phase, rtol=1e-7)
+        assert r.error == pytest.approx(max(per_phase), rel=1e-7)
+        assert r.surfacings == min(counts) and r.surfacings_max == max(counts)
+        assert r.model["model"] == "periodic_breaks" and r.model["breaks"] == list(turns)
+
+
+@settings(max_examples=100, deadline=None)
+@given(period=st.floats(0.05, 2.0), frac=st.floats(0.0, 0.999), horizon=st.floats(0.5, 20.0))
+def test_a_phased_timetable_is_offset_plus_multiples_of_the_period(period, frac, horizon):
+    off = frac * period
+    times, veh = CommonPeriod(period, offset=off).fixed_schedule(2, horizon)
+    # a time within 1e-9 s of the deployment is the deployment
+    want = [0.0] + [off + k * period for k in range(int(horizon / period) + 2)
+                    if 1e-9 < off + k * period <= horizon * (1 + 1e-15) + 1e-9 * period]
+    np.testing.assert_allclose(times[::2], want, rtol=1e-12, atol=1e-12)
+    assert veh.tolist() == [0, 1] * (times.size // 2)
+    m = PeriodicWithBreaks(period, breaks=(horizon / 2,), offset=off)
+    t = 0.0
+    seen = [0.0]
+    while True:  # the schedule, iterated, gives the timetable
+        nxt = float(m.schedule(None, np.array([0]), t).times[0])
+        if nxt > horizon * (1 + 1e-15) + 1e-9 * period:
+            break
+        seen.append(nxt)
+        t = nxt
+    np.testing.assert_allclose(m.fixed_schedule(1, horizon)[0], seen, rtol=1e-12, atol=1e-12)
+
+
+# ---------------------------------------------------------------- verdicts
+def test_every_rule_points_verdict_comes_from_certify_trigger(monkeypatch):
     calls = []
 
     def fake(topology, **kw):
-        calls.append(kw)
-        return SimpleNamespace(verdict="REFUTED", conditions=[{"name": "made up", "holds": False}])
+        calls.append(kw["rule"])
+        verdict = "CERTIFIED" if kw["rule"].epsilon > 0 else "REFUTED"
+        return SimpleNamespace(verdict=verdict, conditions=[
+            {"name": "made up", "holds": verdict == "CERTIFIED"}])
 
     monkeypatch.setattr(optform.analysis, "certify_trigger", fake)
     sc = _stationary()
-    rules = {"a": ZDrift(sigma=0.5), "b": ZDrift(sigma=0.3, epsilon=0.05)}
-    cmp = compare_schedules(sc, rules=rules, baselines=[CommonPeriodFamily()],
-                            tuning=Tuning(grid=4, steps=1))
-    assert [r.verdict for r in cmp.rule_rows()] == ["REFUTED", "REFUTED"]
-    assert all(r.verdict_source == "certify_trigger" for r in cmp.rule_rows())
-    # the rule object itself is certified (every parameter, the dead band and clamp too)
-    assert [c["rule"] for c in calls] == [rules["a"], rules["b"]]
-    assert calls[0]["gain"] == 0.5 and calls[0]["dim"] == 1
-    assert all("made up" in r.verdict_detail for r in cmp.rule_rows())
-    assert "REFUTED" in cmp.table()
+    grid = {"sigma": (0.5,), "epsilon": (0.0, 0.05)}
+    cache: dict = {}
+    cmp = compare_schedules(sc, rules=[RuleFamily("zdrift", grid=grid)], baselines=[],
+                            verdicts=cache, oracle=None)
+    rows = cmp.rule_rows()
+    assert [r.verdict for r in rows] == ["REFUTED", "CERTIFIED"]
+    assert all(r.verdict_source == "certify_trigger" for r in rows)
+    # the rule object itself is certified, once per point
+    assert [c.epsilon for c in calls] == [0.0, 0.05] and [r.params["epsilon"]
+                                                           for r in rows] == [0.0, 0.05]
+    assert all(r.certified_as["rule"]["epsilon"] == r.params["epsilon"] for r in rows)
+    # the certified front holds the certified points only
+    assert cmp.front("zdrift", certified=True).labels == (rows[1].label,)
+    # a second comparison of the same closed loop asks nothing new
+    compare_schedules(sc.replace(initial=[0.0, 1.0, 2.0, 3.0, 5.0]),
+                      rules=[RuleFamily("zdrift", grid=grid)], baselines=[], verdicts=cache,
+                      oracle=None)
+    assert len(calls) == 2
 
 
 def test_real_certificates(mini):
-    """With the real certify_trigger: the sound rules with their default clamps are
-    certified; a positive tau_min is not (it voids the claim while it acts)."""
     _, cmp = mini
     assert {r.verdict for r in cmp.rule_rows()} == {"CERTIFIED"}
-    sc = _stationary()
-    cmp = compare_schedules(sc, rules={"clamped": ZDrift(clamp=Clamp("auto", "auto"))},
-                            baselines=[], certify_options={"trials": 2, "horizon": 5.0})
-    assert cmp.rule_rows()[0].verdict != "CERTIFIED"
+    assert all(r.verdict_source == "certify_trigger" for r in cmp.rule_rows())
 
 
-def test_criterion_against_the_exact_zero_order_hold():
-    """Common period tau on a stationary formation: e_{k+1} = (I - tau K M) e_k and e is
-    linear in between, so the peak is the largest |e_k| after the transient (|e| is convex on
-    each piece) and the mean is an integral of |e_k - s K M e_k| we can take by quadrature."""
-    sc = _stationary(horizon=10.0)
-    tau = 0.37
-    res = optform.simulate(sc.replace(communication=CommonPeriod(tau)), progress=False)
-    crit = ErrorCriterion(settle=2.5)
-    got = crit.measure(res, sc.formation, sc.horizon)
-    m = sc.law.matrices(sc.topology, sc.formation.points, sc.pinning)[0].toarray()
-    e = sc.initial[:, 0] - sc.formation.points[:, 0]
-    knots, errs = [0.0], [e]
-    k = 0
-    while (k + 1) * tau <= 10.0 + 1e-12:
-        e = e - tau * 0.5 * m @ e
-        k += 1
-        knots.append(k * tau)
-        errs.append(e)
-    knots.append(10.0)
-    errs.append(errs[-1] - (10.0 - k * tau) * 0.5 * m @ errs[-1])
-    tt = np.linspace(2.5, 10.0, 300001)
-    idx = np.clip(np.searchsorted(knots, tt, side="right") - 1, 0, len(knots) - 2)
-    ek = np.array(errs)[idx]
-    slope = -0.5 * ek @ m.T
-    path = ek + (tt - np.array(knots)[idx])[:, None] * slope
-    norms = np.linalg.norm(path, axis=1)
-    assert got["mean"] == pytest.approx(norms.mean(), rel=1e-4)
-    pts = [np.linalg.norm(x) for t, x in zip(knots, errs, strict=True) if t >= 2.5]
-    e25 = np.linalg.norm(errs[6] - (2.5 - 6 * tau) * 0.5 * m @ errs[6])  # 6 tau < 2.5 < 7 tau
-    assert got["peak"] == pytest.approx(max(pts + [e25]), rel=1e-12)
-    assert got["initial"] == pytest.approx(np.linalg.norm(sc.initial[:, 0] - np.arange(5.0)))
-
-
-def test_zeno_rule_gets_no_baseline():
-    """[P]'s eq 43 without tau_min deadlocks (corrections C13): its run stops, so there is
-    no error to tune a schedule to."""
-    sc = optform.Scenario(topology=named("path", 4), formation=np.zeros(4), pinning=0.0,
-                          initial=[0.0, 1.0, 3.0, 6.0], horizon=6.0, samples=61)
-    rule = PaperRule(sigma=0.5, clamp=Clamp(0.0, "auto"))
-    cmp = compare_schedules(sc, rules={"paper": rule}, baselines=[CommonPeriodFamily()],
-                            tuning=Tuning(grid=4, steps=1), certify=False,
-                            criterion=ErrorCriterion(settle=0.0))
-    assert cmp.rule_rows()[0].zeno and not cmp.baselines_for("paper")
-
-
-def test_fixed_baseline_and_defaults():
-    sc = _stationary()
-    cmp = compare_schedules(sc, rules=[ZDrift(sigma=0.5, epsilon=0.05)],
-                            baselines=[CommonPeriod(0.1)], certify=False)
-    (rule,), base = cmp.rule_rows(), cmp.rows[1]
-    assert rule.label == "zdrift eps=0.05"
-    assert base.family == "periodic" and base.surfacings == 5 * 120
-    assert base.meets is bool(base.mean_error <= rule.mean_error * (1 + 0)
-                              + 1e-9 * rule.initial_error
-                              and base.peak_error <= rule.peak_error + 1e-9 * rule.initial_error)
-    rules = default_rules(_sawtooth())
-    assert sorted(rules) == sorted(["dfj", "dfj eps=0.02", "dynamic_dfj", "dynamic_dfj eps=0.02",
-                                    "hub", "hub eps=0.02", "zdrift", "zdrift eps=0.02"])
-    assert all(r.clamp == Clamp() for r in rules.values())  # what the proofs assume
-    assert [f.label for f in default_baselines(_sawtooth())] == [
-        "common period", "common period + breaks", "individual periods"]
-    assert [f.label for f in default_baselines(sc)] == [
-        "common period", "individual periods"]  # no breaks on a stationary formation
-
-
-def test_plan_candidates_divide_the_breaks():
+# ---------------------------------------------------------------- information model
+def test_one_information_model_for_every_scheme():
     sc = _sawtooth()
-    ctx = SimpleNamespace(turns=np.array([8.0, 16.0, 24.0]), tau_star=0.8, scenario=sc,
-                          loop=SimpleNamespace(diag=np.array([3.0, 3.0, 3.0, 3.0])))
-    cands = CommonPeriodFamily().candidates(ctx)
-    assert cands and all(abs(8.0 / c - round(8.0 / c)) < 1e-9 for c in cands)
-    assert max(cands) == pytest.approx(8.0 / 11)  # the largest below 0.995 tau*
-    for s in IndividualPeriodsFamily().candidates(ctx):
-        tau = s / (0.5 * 3.0)
-        assert abs(8.0 / tau - round(8.0 / tau)) < 1e-9
+    grid = {"sigma": (0.5,), "epsilon": (0.02,)}
+    for name, breaks in (("turns", True), ("held", False)):
+        cmp = compare_schedules(sc, rules=[RuleFamily("hub", grid=grid), ZDrift(epsilon=0.02)],
+                                baselines=[CommonPeriodFamily(count=3, refine=0)],
+                                information_model=name, certify=False, phases=2)
+        assert cmp.information_model["name"] == name
+        assert name in ("turns", "held") and cmp.information_model["surface_at_turns"] == breaks
+        for r in cmp.rule_rows():
+            assert r.model["at_path_breaks"] is breaks
+        for r in cmp.schedule_rows():
+            assert (r.model["model"] == "periodic_breaks") is breaks
+        assert ("surfaces at the path's turns" in cmp.table()) is breaks
+    with pytest.raises(InvalidParameterError, match="plan_known"):
+        compare_schedules(sc, rules=["hub"], information_model="plan")
+    st_cmp = compare_schedules(_stationary(), rules=[ZDrift(epsilon=0.02)], certify=False,
+                               baselines=[CommonPeriodFamily(count=3, refine=0)], phases=1)
+    assert "coincide" in st_cmp.information_model["text"]
 
 
+def test_families_leave_themselves_out_where_they_do_not_apply():
+    ring_cmp = compare_schedules(_sawtooth(12.0), rules=[ZDrift(epsilon=0.02)], certify=False,
+                                 baselines=[IndividualPeriodsFamily(count=3, refine=0)],
+                                 phases=1)
+    assert not ring_cmp.schedule_rows() and "M_ii is equal" in ring_cmp.notes[0]
+    path = compare_schedules(_stationary(), rules=[ZDrift(epsilon=0.02)], certify=False,
+                             baselines=[IndividualPeriodsFamily(count=3, refine=0)], phases=2)
+    rows = path.schedule_rows()
+    assert len(rows) == 3 and all(r.model["model"] == "individual" for r in rows)
+    diag = np.array([2.0, 3.0, 3.0, 3.0, 2.0])  # M = L + I on a path of 5
+    np.testing.assert_allclose(rows[0].model["periods"], rows[0].parameter / (0.5 * diag))
+
+
+def test_the_default_grid_and_levels_are_documented_values():
+    sc = _sawtooth()
+    g = default_grid(sc)
+    assert g["sigma"] == (0.3, 0.5, 0.7, 0.9) and g["kappa"] == (1.0, 2.0, 4.0)
+    assert g["epsilon"][0] == 0.0 and g["epsilon"][-1] == pytest.approx(0.08)
+    assert np.allclose(np.diff(np.log(g["epsilon"][1:])), math.log(2))
+    assert default_levels(sc) == pytest.approx({"0.5 % R": 0.01, "1 % R": 0.02,
+                                                "5 % R": 0.1})
+    hub = RuleFamily("hub")
+    assert set(hub.used_grid(sc)) == {"sigma", "epsilon"}  # the hub rule has no kappa
+
+
+# ---------------------------------------------------------------- record
 def test_record_protocol(mini, tmp_path):
     _, cmp = mini
     d = cmp.to_dict()
-    json.dumps(d, allow_nan=False)  # JSON-safe: no NaN or infinity
-    assert len(d["rows"]) == len(cmp.rows) == 2 + 2 * 3
+    json.dumps(d, allow_nan=False)
+    assert d["headline"] == cmp.headline()
+    assert set(d["headline"]) == {"rule", "listening", "verdict", "saving_median",
+                                  "saving_range"}
+    assert d["headline"]["rule"] == "hub" and d["headline"]["listening"] is False
     s = cmp.summary()
     assert all(isinstance(v, int | float | str | type(None)) for v in s.values())
     path = cmp.save(tmp_path / "cmp")
-    head = json.loads(path.read_text())
-    assert (head["format"], head["kind"], head["format_version"]) == (
-        "optform", "ScheduleComparison", 1)
     back = ScheduleComparison.load(path)
-    assert back.to_dict() == {**d, "wall_time_s": back.wall_time_s}
-    assert back.rows == cmp.rows
+    assert back.rows == cmp.rows and back.to_dict() == {**d, "wall_time_s": back.wall_time_s}
+    doc = json.loads(path.read_text())
+    on = cmp.front("hub", certified=True).labels[-1]  # a point the fronts are made of
+    k = next(k for k, r in enumerate(doc["data"]["rows"]) if r["label"] == on)
+    doc["data"]["rows"][k]["surfacings"] += 1000
     bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"format": "optform", "kind": "Result", "format_version": 1}))
-    with pytest.raises(ResultFileError, match="ScheduleComparison"):
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(ResultFileError, match="savings"):
         ScheduleComparison.load(bad)
     ax = cmp.plot()
-    assert ax.get_xlabel() and ax.get_ylabel()
+    assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
+    assert [t.get_text() for t in ax.get_yticklabels() if t.get_text()]  # labelled
     pd = pytest.importorskip("pandas")
-    df = cmp.to_pandas()
-    assert isinstance(df, pd.DataFrame) and len(df) == len(cmp.rows)
-    assert "zdrift eps" in cmp.table() and "schedule fact" in cmp.table()
+    assert len(cmp.to_pandas()) == len(cmp.rows)
+    text = cmp.table()
+    assert "legend" in text and "(bc+li)" in text and "CERTIFIED" in text
 
 
 @pytest.mark.parametrize("make, word", [
     (lambda: ErrorCriterion(rate=0.0), "rate"),
     (lambda: ErrorCriterion(settle=-1.0), "settle"),
-    (lambda: ErrorCriterion(floor=float("nan")), "floor"),
-    (lambda: Tuning(grid=1), "grid"),
-    (lambda: Tuning(steps=2.5), "steps"),
-    (lambda: Tuning(grid=True), "grid"),
+    (lambda: ErrorCriterion(statistic="median"), "statistic"),
     (lambda: CommonPeriodFamily(low=0.5, high=0.4), "low"),
-    (lambda: compare_schedules(_stationary(), rules={}), "rules"),
+    (lambda: CommonPeriodFamily(count=1), "count"),
+    (lambda: CommonPeriodFamily(jump=1.0), "jump"),
+    (lambda: RuleFamily("nonsense"), "nonsense"),
+    (lambda: RuleFamily("hub", fixed={"at_path_breaks": False}), "information model"),
+    (lambda: InformationModel("sometimes"), "information_model"),
+    (lambda: compare_schedules(_stationary(), rules=[]), "rules"),
     (lambda: compare_schedules(_stationary(), rules={"x": CommonPeriod(0.1)}), "rules"),
     (lambda: compare_schedules(_stationary(), rules=[ZDrift()], baselines=["periodic"]),
      "baselines"),
@@ -283,54 +391,26 @@ def test_record_protocol(mini, tmp_path):
                                criterion=ErrorCriterion(settle=12.0)), "settle"),
     (lambda: compare_schedules("scenario.toml"), "scenario"),
     (lambda: compare_schedules(_stationary(), criterion="mean"), "criterion"),
+    (lambda: compare_schedules(_stationary(), rules=["hub", "hub"]), "twice"),
+    (lambda: compare_schedules(_stationary(), rules=["hub"], phases=0), "phases"),
+    (lambda: CommonPeriod(1.0, offset=1.0), "offset"),
+    (lambda: PeriodicWithBreaks(1.0, offset=-0.1), "offset"),
 ])
 def test_bad_input(make, word):
-    with pytest.raises(InvalidParameterError, match=word):
+    with pytest.raises((InvalidParameterError, UnknownNameError), match=word):
         make()
 
 
-def test_final_error_criterion_reads_the_statistics_and_tunes():
-    """The sweep's criterion: |e(T)| and the settling time, from stats alone; the tuned
-    baseline of a fresh, independent run meets both."""
-    sc = _sawtooth()
-    crit = FinalErrorCriterion()
-    cmp = compare_schedules(sc, rules={"z": ZDrift(sigma=0.5, epsilon=0.02)},
-                            baselines=[CommonPeriodFamily()], criterion=crit, tuning=FAST,
-                            certify=False)
-    rule, base = cmp.rows
-    assert base.meets and rule.criterion_values == crit.measure_stats(
-        cmp.results["z"].stats)
-    res = optform.simulate(sc.resolved().replace(communication=model_from_dict(base.model)),
-                           progress=False)
-    got = crit.measure(res)
-    target = rule.criterion_values
-    assert got["final"] <= target["final"] + 1e-9 * target["initial"]
-    if target["settling"] is not None:
-        assert got["settling"] is not None and got["settling"] <= target["settling"]
-    assert got == base.criterion_values
-    assert "mean err" in cmp.table()  # the error columns stay those of ErrorCriterion
+def test_a_zeno_rule_is_on_no_front():
+    """[P]'s eq 43 without tau_min deadlocks (corrections C13): its run stops, so it has
+    no error and is on no front."""
+    from optform.comm import Clamp, PaperRule
 
-
-def test_select_tuned_picks_the_fewest_surfacings_that_meet():
-    crit = FinalErrorCriterion()
-    target = {"final": 1.0, "initial": 10.0, "settling": 5.0}
-
-    def m(final, settling):
-        return {"final": final, "initial": 10.0, "settling": settling}
-
-    tried = {0.1: (m(0.5, 4.0), 400), 0.2: (m(0.9, 5.0), 200), 0.3: (m(2.0, 4.0), 133),
-             0.4: (m(0.8, 6.0), 100),  # settles too late
-             0.5: (m(1.0, 5.0), 80), 0.6: (None, 66)}  # 0.5 meets exactly; 0.6 failed
-    sel = select_tuned(tried, target, crit)
-    assert sel == {"best": 0.5, "surfacings": 80, "bracket": (0.5, 0.6)}
-    assert select_tuned({0.1: (m(3.0, 1.0), 10)}, target, crit) is None
-    # a target that never settled constrains only |e(T)|
-    assert crit.meets(m(1.0, None), {**target, "settling": None})
-    assert not crit.meets(m(1.0, None), target)
-
-
-def test_scan_values_are_inside_the_stability_bound():
-    sc = _sawtooth()
-    vals = scan_values(CommonPeriodFamily(), sc, Tuning(grid=5, steps=0))
-    assert len(vals) >= 5 and max(vals) < 0.8 and min(vals) == pytest.approx(0.02 * 0.8)
-    assert any(abs(8.0 / v - round(8.0 / v)) < 1e-9 for v in vals)  # divides the 8 s legs
+    sc = optform.Scenario(topology=named("path", 4), formation=np.zeros(4), pinning=0.0,
+                          initial=[0.0, 1.0, 3.0, 6.0], horizon=6.0, samples=61)
+    rule = PaperRule(sigma=0.5, clamp=Clamp(0.0, "auto"))
+    cmp = compare_schedules(sc, rules={"paper": rule}, baselines=[], certify=False,
+                            criterion=ErrorCriterion(settle=0.0), oracle=None)
+    (row,) = cmp.rule_rows()
+    assert row.zeno and not row.on_front and cmp.front("paper").empty
+    assert HubPromise().rule_name == "hub"
