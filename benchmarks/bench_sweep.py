@@ -6,9 +6,14 @@
 Every peer is timed end to end as a user sees it: pool / cluster start-up,
 running, and (for optform's executors) writing each row to a fresh SQLite file;
 the plain Pool only collects the rows in memory. "dask (running cluster)" uses a
-LocalCluster started once outside the timing, via its scheduler address;
-"fork workers" starts the per-sweep LocalCluster with
-``Dask(start_method="fork")`` instead of dask's default "spawn".
+LocalCluster started once outside the timing, via its scheduler address: one
+started as optform starts its own (``optform.sweep.local_cluster``: the workers
+without ``MALLOC_TRIM_THRESHOLD_``), one as dask starts it by default (the variable
+at dask's 65536, which switches glibc's dynamic mmap threshold off); "fork workers"
+starts the per-sweep LocalCluster with ``Dask(start_method="fork")`` instead of
+dask's default "spawn". ``--malloc`` times the cause alone: the same cases run
+serially in fresh processes, with the variable unset and at several values,
+interleaved, with their minor page faults.
 
 Isolation (issue 14): "processes" runs every case in supervised child
 processes (one pickled row per case over a socket); "serial, isolated" runs
@@ -25,6 +30,7 @@ BLAS/OpenMP are pinned to one thread (threadpoolctl in this process, and the
 
     python benchmarks/bench_sweep.py            # 200 cases, 3 rounds
     python benchmarks/bench_sweep.py --quick    # 40 cases, 1 round
+    python benchmarks/bench_sweep.py --malloc   # the cause: MALLOC_TRIM_THRESHOLD_
     python benchmarks/bench_sweep.py --horizon 2 --cases 1000   # tiny cases
 """
 
@@ -47,7 +53,16 @@ from pathlib import Path  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._runner import compare, print_table, single_thread  # noqa: E402
-from optform.sweep import Dask, Design, Serial, auto_batch, run, run_batch  # noqa: E402
+from optform.sweep import (  # noqa: E402
+    Dask,
+    Design,
+    Serial,
+    auto_batch,
+    local_cluster,
+    run,
+    run_batch,
+)
+from optform.sweep._executors import MALLOC_VARIABLE, _CallerEnvironment  # noqa: E402
 
 
 def design(n_cases: int, horizon: float = 50.0) -> Design:
@@ -72,8 +87,16 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("--horizon", type=float, default=50.0,
                     help="seconds simulated per case (50: about 46 ms of work)")
     ap.add_argument("--no-dask", action="store_true", help="skip the dask peers")
+    ap.add_argument("--only", action="append", default=None, metavar="WORDS",
+                    help="run only the peers whose name contains WORDS (repeatable; the "
+                    "Pool baseline always runs)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--malloc", action="store_true",
+                    help=f"time the cases serially in fresh processes per {MALLOC_VARIABLE}")
     args = ap.parse_args(argv)
+    if args.malloc:
+        return malloc_rounds(args.cases or (40 if args.quick else 200),
+                             args.repeat or (1 if args.quick else 3), args.horizon, args.json)
     n_cases = args.cases or (40 if args.quick else 200)
     repeat = args.repeat or (1 if args.quick else 3)
     d = design(n_cases, args.horizon)
@@ -121,13 +144,15 @@ def main(argv=None) -> list[dict]:
             "multiprocessing.Pool": pool,
             "processes": sweep(executor="processes", workers=workers),
         }
-        cluster = None
+        cluster = default = None
         if not args.no_dask:
             import distributed
 
-            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
-                                               processes=True, dashboard_address=None,
-                                               silence_logs=40)
+            cluster = local_cluster(workers)  # as optform starts one
+            with _CallerEnvironment():  # as dask starts one (its nanny writes into ours)
+                default = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
+                                                   processes=True, dashboard_address=None,
+                                                   silence_logs=40)
             peers |= {
                 "dask LocalCluster (started per sweep)": sweep(executor="dask",
                                                                workers=workers),
@@ -137,16 +162,23 @@ def main(argv=None) -> list[dict]:
                                                      scheduler=cluster.scheduler_address),
                 "dask (running LocalCluster), isolate=False": sweep(
                     executor=Dask(scheduler=cluster.scheduler_address, isolate=False)),
+                f"dask (running LocalCluster, dask's {MALLOC_VARIABLE}=65536)": sweep(
+                    executor="dask", scheduler=default.scheduler_address),
             }
         local = ("serial", "serial, isolated (one child process)", "multiprocessing.Pool",
                  "processes")
+        if args.only:
+            peers = {k: f for k, f in peers.items()
+                     if k == "multiprocessing.Pool" or any(w in k for w in args.only)}
         peers = {k: with_cpu(k, f) if k in local else f for k, f in peers.items()}
         try:
             rows = compare(peers, repeat=repeat, baseline="multiprocessing.Pool")
         finally:
-            if cluster is not None:
-                cluster.close()
-    serial = next(r["median_s"] for r in rows if r["case"] == "serial")
+            for c in (cluster, default):
+                if c is not None:
+                    with _CallerEnvironment():
+                        c.close()
+    serial = next((r["median_s"] for r in rows if r["case"] == "serial"), float("nan"))
     cpu = {k: statistics.median(v[1:] if len(v) > 1 else v) for k, v in cpu_times.items()}
     for r in rows:
         r["speedup_vs_serial"] = serial / r["median_s"]
@@ -156,6 +188,56 @@ def main(argv=None) -> list[dict]:
     print_table(rows, title=f"sweep executors: {len(cases)} cases, {workers} workers, "
                 f"batch {batch}, {repeat} rounds (ratio = time / Pool time)",
                 as_json=args.json)
+    return rows
+
+
+_CHILD = r"""
+import resource, sys, time
+sys.path.insert(0, {root!r})
+from benchmarks.bench_sweep import design
+from optform.sweep import run_batch
+tasks = [(c.key, c.scenario, None) for c in design({cases}, {horizon}).cases()]
+run_batch(tasks[:5])  # imports and the compiled engine, outside the timing
+r0, t0 = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
+rows = run_batch(tasks)
+t1, r1 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF)
+assert all(r["status"] == "ok" for r in rows)
+print(t1 - t0, r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime,
+      r1.ru_minflt - r0.ru_minflt, r1.ru_maxrss)
+"""
+#: the settings --malloc compares: unset (glibc's default, dynamic thresholds), dask's
+#: default, and larger thresholds (still fixed: any value switches the dynamic mmap
+#: threshold off)
+MALLOC_SETTINGS = {"unset (glibc default)": None, "65536 (dask's default)": "65536",
+                   "1 MiB": str(2**20), "16 MiB": str(2**24), "128 MiB": str(2**27)}
+
+
+def malloc_rounds(n_cases: int, repeat: int, horizon: float, as_json: bool) -> list[dict]:
+    """The same cases run serially in a fresh process per setting of the variable,
+    interleaved ``repeat`` times; medians of wall, CPU, minor page faults and peak RSS."""
+    import subprocess
+
+    root = str(Path(__file__).resolve().parents[1])
+    code = _CHILD.format(root=root, cases=n_cases, horizon=horizon)
+    got: dict = {k: [] for k in MALLOC_SETTINGS}
+    for _ in range(repeat):
+        for name, value in MALLOC_SETTINGS.items():
+            env = {k: v for k, v in os.environ.items() if k != MALLOC_VARIABLE}
+            if value is not None:
+                env[MALLOC_VARIABLE] = value
+            out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                                 text=True, check=True)
+            got[name].append([float(x) for x in out.stdout.split()])
+    base = statistics.median(r[0] for r in got["unset (glibc default)"])
+    rows = []
+    for name, runs in got.items():
+        wall = statistics.median(r[0] for r in runs)
+        rows.append({"case": f"{MALLOC_VARIABLE} {name}", "median_s": wall,
+                     "ratio": wall / base, "cpu_s": statistics.median(r[1] for r in runs),
+                     "minor_faults": statistics.median(r[2] for r in runs),
+                     "max_rss_mb": statistics.median(r[3] for r in runs) / 1024})
+    print_table(rows, title=f"{n_cases} cases serially in a fresh process, {repeat} rounds "
+                f"interleaved (ratio = time / unset)", as_json=as_json)
     return rows
 
 

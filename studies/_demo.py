@@ -130,10 +130,11 @@ def _compile_set() -> list:
 
 
 def comparison(name: str, horizon: float, verdicts: dict | None = None, executor=None):
-    """The fronts of one scenario class (verdicts shared through ``verdicts``)."""
+    """The fronts of one scenario class (verdicts shared through ``verdicts``; the runs
+    kept for the headline class, whose error panel draws two of them)."""
     return compare_schedules(class_scenario(name, horizon), certify_options=CERTIFY_OPTIONS,
                              information_model=INFORMATION_MODEL, verdicts=verdicts,
-                             executor=executor)
+                             executor=executor, keep_results=name == HEADLINE_CLASS)
 
 
 def design_point(cmp, family: str):

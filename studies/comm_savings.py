@@ -244,30 +244,40 @@ def aggregate(rows: list[dict], by: tuple = ("cell",)) -> list[dict]:
 
 
 def estimate(rows: list[dict], full: dict | None = None) -> dict:
-    """The cost of the full atlas from stored rows: CPU seconds per (cell, seed) by N
-    (a least-squares power law ``a N^b`` when several N were run), times the full plan's
-    rows. An estimate: the rules' event counts grow with N and with the graph's degree."""
+    """The cost of the full atlas from stored rows: the median wall time of a (cell, seed)
+    per (graph, N) where one was run, else a power law ``a N^b`` fitted to every row
+    (linear in N from one size), times the full plan's seeds. An estimate: it is only as
+    good as the cells run (on this machine one seed of the complete graph of 50 costs
+    about 50 times one of the ring of 50: the hub rule's events cost O(N) each)."""
     full = full or plan(False)
+    by_gn: dict = {}
     by_n: dict = {}
     for r in rows:
-        by_n.setdefault(r["stats"]["n"], []).append(float(r["wall_time_s"]))
+        st = r["stats"]
+        by_gn.setdefault((st["graph"], st["n"]), []).append(float(r["wall_time_s"]))
+        by_n.setdefault(st["n"], []).append(float(r["wall_time_s"]))
+    if not by_n:
+        return {"cpu_hours": None, "text": "no rows"}
     ns = sorted(by_n)
     med = {n: float(np.median(by_n[n])) for n in ns}
     if len(ns) >= 2:
         b, loga = np.polyfit(np.log(ns), np.log([med[n] for n in ns]), 1)
-        per = lambda n: float(math.exp(loga) * n ** b)  # noqa: E731
+        fit = lambda n: float(math.exp(loga) * n ** b)  # noqa: E731
     else:
         b = None
-        per = lambda n: med[ns[0]] * n / ns[0]  # noqa: E731 - linear in N, a guess
-    total = 0.0
+        fit = lambda n: med[ns[0]] * n / ns[0]  # noqa: E731 - linear in N, a guess
+    total, measured = 0.0, 0
     for g, n, _ in full["cells"]:
         n = 5 if g == "figure3" else n
-        total += per(n) * full["seeds"] * (1 if g != "complete" else 1 + n / 10)
-    return {"seconds_per_row_by_n": med, "exponent": b, "rows": len(full["cells"]) * full["seeds"],
-            "cpu_hours": total / 3600.0,
-            "text": ("power law a N^b fitted to the rows run" if b is not None else
-                     "linear in N from one size") + "; complete graphs weighted by 1 + N/10 "
-                     "(their event counts grow with the degree)"}
+        if (g, n) in by_gn:
+            total += float(np.median(by_gn[(g, n)])) * full["seeds"]
+            measured += 1
+        else:
+            total += fit(n) * full["seeds"]
+    return {"rows": len(full["cells"]) * full["seeds"], "cpu_hours": total / 3600.0,
+            "cells_measured": measured, "cells": len(full["cells"]),
+            "seconds_by_n": med, "exponent": None if b is None else float(b),
+            "text": "median per (graph, N) where run, else a power law in N"}
 
 
 def main(out_dir="optform-out/studies", quick: bool = False, seeds: int | None = None,

@@ -72,14 +72,24 @@ from ._design import (
     set_path,
 )
 from ._errors import SweepDatabaseError, SweepInterruptedError
-from ._executors import EXECUTORS, Dask, Processes, Serial, executor_from_name, run_batch, run_case
+from ._executors import (
+    EXECUTORS,
+    Dask,
+    Processes,
+    Serial,
+    executor_from_name,
+    local_cluster,
+    run_batch,
+    run_case,
+)
 from ._run import FLUSH_SECONDS, SweepSummary, auto_batch, run
 from ._store import SCHEMA_VERSION, ResultStore
 
 __all__ = [
     "Design", "Parameter", "Case", "load_design", "case_key", "get_path", "set_path",
     "run", "SweepSummary", "auto_batch", "ResultStore",
-    "Serial", "Processes", "Dask", "EXECUTORS", "executor_from_name", "run_batch", "run_case",
+    "Serial", "Processes", "Dask", "EXECUTORS", "executor_from_name", "local_cluster",
+    "run_batch", "run_case",
     "SweepDatabaseError", "SweepInterruptedError", "DEFAULT_CASE_TIMEOUT", "DEFAULT_MAX_CASES",
     "FLUSH_SECONDS", "SCHEMA_VERSION",
 ]

@@ -50,7 +50,7 @@ from ._errors import SweepInterruptedError
 from ._isolate import START_METHODS, Supervisor, failed_row, run_isolated
 
 __all__ = ["Serial", "Processes", "Dask", "executor_from_name", "run_batch", "run_case",
-           "EXECUTORS", "SuspectBatch"]
+           "EXECUTORS", "SuspectBatch", "local_cluster", "MALLOC_VARIABLE"]
 
 #: The executors by name (``"serial"``, ``"processes"``, ``"dask"``): each class declares
 #: its ``name`` and builds itself from the sweep's options with ``from_options``
@@ -321,6 +321,90 @@ class Processes:
 
 
 # ------------------------------------------------------------------ dask.distributed
+#: glibc's variable that dask's nanny sets for every worker it spawns (its config
+#: ``distributed.nanny.pre-spawn-environ``, default 65536) and writes into the spawning
+#: process's own environment. Any value switches glibc's dynamic mmap threshold off, so
+#: every large numpy array is mapped and unmapped afresh: measured here (200 cases run
+#: serially in a plain process, benchmarks/README.md) 1.3x the time and 2.7x the minor
+#: page faults of glibc's default. The LocalClusters optform starts leave it unset.
+MALLOC_VARIABLE = "MALLOC_TRIM_THRESHOLD_"
+#: the dask config that unsets it for workers a nanny spawns (also as the environment
+#: variable ``DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON__MALLOC_TRIM_THRESHOLD_=None``
+#: for ``dask worker`` processes started by hand)
+WORKER_ENVIRON = {f"distributed.nanny.pre-spawn-environ.{MALLOC_VARIABLE}": None}
+
+
+class _CallerEnvironment:
+    """Restores ``os.environ`` as it was on entry: dask's nanny writes its
+    ``pre-spawn-environ`` into the process that spawns the workers (ours)."""
+
+    def __enter__(self):
+        self.saved = dict(os.environ)
+        return self
+
+    def __exit__(self, *exc):
+        for k in [k for k in os.environ if k not in self.saved]:
+            del os.environ[k]
+        for k, v in self.saved.items():
+            if os.environ.get(k) != v:
+                os.environ[k] = v
+        return False
+
+
+def _worker_malloc(client) -> list[str]:
+    """The workers whose environment sets :data:`MALLOC_VARIABLE` (``"addr=value"``)."""
+    try:
+        got = client.run(lambda: os.environ.get(MALLOC_VARIABLE))
+    except Exception:  # noqa: BLE001 - a worker that cannot answer is not ours to judge
+        return []
+    return [f"{w}={v}" for w, v in sorted(got.items()) if v is not None]
+
+
+def local_cluster(workers: int | None = None, *, start_method: str | None = None):
+    """A ``distributed.LocalCluster`` of single-threaded worker processes, started as the
+    dask executor starts one: without :data:`MALLOC_VARIABLE` in the workers'
+    environment, and with this process's environment left as it was (dask's nanny
+    writes its ``pre-spawn-environ`` into it). For a warm cluster that several sweeps
+    share: ``run(design, db, executor="dask", scheduler=cluster.scheduler_address)``;
+    close it with ``cluster.close()`` (or use it as a context manager).
+
+    Parameters
+    ----------
+    workers : int, optional
+        Worker processes (default ``os.cpu_count()``).
+    start_method : {"spawn", "forkserver", "fork"}, optional
+        As for :class:`Dask`.
+    """
+    import warnings
+
+    distributed = _import_distributed()
+    import dask
+
+    n = _check_workers(workers, "dask") or os.cpu_count() or 1
+    if start_method is not None and start_method not in ("spawn", "forkserver", "fork"):
+        raise InvalidParameterError(
+            f"start_method={describe(start_method)} is invalid: expected 'spawn', "
+            "'forkserver' or 'fork'")
+    cfg = dict(WORKER_ENVIRON)
+    if start_method is not None:
+        cfg["distributed.worker.multiprocessing-method"] = start_method
+    with warnings.catch_warnings(), dask.config.set(cfg), _CallerEnvironment():
+        # the scheduler's HTTP port: any free one is fine
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        os.environ.pop(MALLOC_VARIABLE, None)  # the nanny prefers it to its config
+        cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                           dashboard_address=None, silence_logs=40)
+    closer = cluster.close
+
+    def close(*args, **kwargs):
+        # a nanny that restarted a worker meanwhile wrote its environment into ours again
+        with _CallerEnvironment():
+            return closer(*args, **kwargs)
+
+    cluster.close = close
+    return cluster
+
+
 def _import_distributed():
     try:
         import distributed
@@ -426,18 +510,7 @@ class Dask:
         does not answer within ``timeout``."""
         distributed = _import_distributed()
         if self.scheduler is None:
-            import warnings
-
-            import dask
-
-            cfg = {} if self.start_method is None else {
-                "distributed.worker.multiprocessing-method": self.start_method}
-            with warnings.catch_warnings(), dask.config.set(cfg):
-                # the scheduler's HTTP port: any free one is fine
-                warnings.filterwarnings("ignore", message="Port .* is already in use")
-                cluster = distributed.LocalCluster(
-                    n_workers=self.n_workers, threads_per_worker=1, processes=True,
-                    dashboard_address=None, silence_logs=40)
+            cluster = local_cluster(self.n_workers, start_method=self.start_method)
             try:
                 return distributed.Client(cluster, timeout=self.timeout), cluster
             except BaseException:
@@ -446,6 +519,13 @@ class Dask:
         t0 = time.monotonic()
         try:
             client = distributed.Client(self.scheduler, timeout=self.timeout)
+            slow = _worker_malloc(client)
+            if slow:
+                print(f"[sweep] dask workers {', '.join(slow[:4])}{' ...' if len(slow) > 4 else ''}"
+                      f" run with {MALLOC_VARIABLE} set (dask's default 65536): cases run "
+                      "about 1.3x slower there; start the workers with "
+                      "DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON__MALLOC_TRIM_THRESHOLD_=None "
+                      "(benchmarks/README.md)", file=sys.stderr, flush=True)
         except (OSError, TimeoutError) as exc:
             raise InvalidParameterError(
                 f"scheduler={self.scheduler!r} did not answer within {self.timeout:g} s "
