@@ -258,6 +258,11 @@ class InformationModel:
         option ``plan_known``), so that the error dynamics are those of a stationary
         formation and nobody surfaces at the turns. On a stationary formation the
         three coincide.
+
+        Under ``"turns"`` and ``"plan"`` the error dynamics of a moving formation are
+        exactly those of a stationary one (a surfacing at a turn is one more event), so
+        :func:`certify_trigger`'s verdict for the closed loop is the verdict for the run;
+        under ``"held"`` the turns disturb them and a CERTIFIED is reported UNKNOWN.
     """
 
     name: str = "turns"
@@ -768,6 +773,19 @@ def _certify_all(ctx, rules, options: dict, cache: dict, executor) -> list[dict]
         cache[key] = value if ok else {"verdict": "UNKNOWN",
                                        "detail": f"certify_trigger refused: {value}"}
     return [_verdict_row(kw, cache[key], options) for key, kw in zip(keys, kws, strict=True)]
+
+
+def _uncovered(v: dict) -> dict:
+    """A verdict under held velocity on a path with turns that nobody surfaces at:
+    certify_trigger certifies the error dynamics of a stationary formation (exact under
+    the models "turns" and "plan"); here every turn disturbs them, which no certificate
+    covers, so a CERTIFIED becomes UNKNOWN, saying why."""
+    if v["verdict"] != "CERTIFIED":
+        return v
+    why = ("certify_trigger CERTIFIED the stationary error dynamics; under held velocity "
+           "without surfacing at the turns each turn disturbs them, which it does not cover")
+    return {**v, "verdict": "UNKNOWN",
+            "verdict_detail": "; ".join(x for x in (v["verdict_detail"], why) if x)}
 
 
 def rule_verdict(scenario, rule, certify_options: dict | None = None,
@@ -1698,6 +1716,8 @@ def compare_schedules(scenario, rules=None, baselines=None, criterion: ErrorCrit
     got = run([p[3] for p in points])
     if certify:
         vers = _certify_all(ctx, [p[3] for p in points], certify_options, cache, executor)
+        if not ctx.info.surface_at_turns and ctx.info.name != "plan" and ctx.turns.size:
+            vers = [_uncovered(v) for v in vers]
     else:
         vers = [{"verdict": "not asked", "verdict_source": "certify=False",
                  "verdict_detail": "", "certified_as": None}] * len(points)

@@ -310,6 +310,13 @@ def test_one_information_model_for_every_scheme():
         for r in cmp.schedule_rows():
             assert (r.model["model"] == "periodic_breaks") is breaks
         assert ("surfaces at the path's turns" in cmp.table()) is breaks
+    # held velocity on a moving path: the stationary certificate does not cover the turns
+    held = compare_schedules(sc, rules=[RuleFamily("hub", grid=grid)], baselines=[],
+                             information_model="held", oracle=None,
+                             certify_options={"trials": 1, "horizon": 5.0})
+    (row,) = held.rule_rows()
+    assert row.verdict == "UNKNOWN" and "does not cover" in row.verdict_detail
+    assert row.verdict_source == "certify_trigger"
     with pytest.raises(InvalidParameterError, match="plan_known"):
         compare_schedules(sc, rules=["hub"], information_model="plan")
     st_cmp = compare_schedules(_stationary(), rules=[ZDrift(epsilon=0.02)], certify=False,
