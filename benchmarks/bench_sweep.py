@@ -22,8 +22,9 @@ task's cases in a child of the worker by default, next to a run with
 ``Dask(isolate=False)``. ``--horizon 2`` makes cases about 2 ms, where the
 per-case overhead shows most. Next to wall time, the CPU seconds of this process
 and its reaped children (``cpu_s``) measure the work itself, which the load of
-a shared machine hardly changes; they are not available for dask (its workers
-are not children of this process).
+a shared machine hardly changes; for the running dask clusters, those of their
+workers and the workers' reaped children (read in the workers before and after);
+not available for the clusters started per sweep.
 
 BLAS/OpenMP are pinned to one thread (threadpoolctl in this process, and the
 ``*_NUM_THREADS`` variables for the worker processes, set before numpy loads).
@@ -125,10 +126,33 @@ def main(argv=None) -> list[dict]:
         return fn
 
     cpu_times: dict[str, list[float]] = {}
+    clients: dict = {}
 
     def cpu_now() -> float:
         a, b = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
         return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+
+    def worker_cpu(client) -> float:
+        def used():
+            a, b = (resource.getrusage(w) for w in (resource.RUSAGE_SELF,
+                                                    resource.RUSAGE_CHILDREN))
+            return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+        return sum(client.run(used).values())
+
+    def with_worker_cpu(name, fn, cluster):
+        """CPU of a running cluster's workers and their reaped children (the isolated
+        cases), read in the workers before and after."""
+        import distributed
+
+        def g():
+            if cluster.scheduler_address not in clients:  # once, in the warm-up round
+                clients[cluster.scheduler_address] = distributed.Client(
+                    cluster.scheduler_address)
+            client = clients[cluster.scheduler_address]
+            c0 = worker_cpu(client)
+            fn()
+            cpu_times.setdefault(name, []).append(worker_cpu(client) - c0)
+        return g
 
     def with_cpu(name, fn):
         def g():
@@ -170,10 +194,18 @@ def main(argv=None) -> list[dict]:
         if args.only:
             peers = {k: f for k, f in peers.items()
                      if k == "multiprocessing.Pool" or any(w in k for w in args.only)}
-        peers = {k: with_cpu(k, f) if k in local else f for k, f in peers.items()}
+        warm = {} if args.no_dask else {
+            "dask (running LocalCluster)": cluster,
+            "dask (running LocalCluster), isolate=False": cluster,
+            f"dask (running LocalCluster, dask's {MALLOC_VARIABLE}=65536)": default}
+        peers = {k: with_cpu(k, f) if k in local else
+                 (with_worker_cpu(k, f, warm[k]) if k in warm else f)
+                 for k, f in peers.items()}
         try:
             rows = compare(peers, repeat=repeat, baseline="multiprocessing.Pool")
         finally:
+            for client in clients.values():
+                client.close()
             for c in (cluster, default):
                 if c is not None:
                     with _CallerEnvironment():
