@@ -247,7 +247,7 @@ def savings_table(cmps: dict) -> str:
             f"{'median':>8}{'min-max':>12}{'below':>7}"
             + "".join(f"{'at ' + _level_name(k, v):>15}" for k, v in levels.items())
             + f"{'/oracle':>9}")
-    lines = [f"saving x = surfacings of the best schedule front / of the rule's CERTIFIED "
+    lines = ["saving x = surfacings of the best schedule front / of the rule's CERTIFIED "
              "front at equal error (> 1: the rule needs fewer)",
              f"information model: {first.information_model.get('text', '')}",
              f"error e: {first.criterion.get('text', '')}", "", head, "-" * len(head)]

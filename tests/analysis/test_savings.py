@@ -374,7 +374,7 @@ def test_record_protocol(mini, tmp_path):
     ax = cmp.plot()
     assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
     assert [t.get_text() for t in ax.get_yticklabels() if t.get_text()]  # labelled
-    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pandas")
     assert len(cmp.to_pandas()) == len(cmp.rows)
     text = cmp.table()
     assert "legend" in text and "(bc+li)" in text and "CERTIFIED" in text
