@@ -27,8 +27,28 @@ front) / (surfacings of the rule's certified front) at equal error, with the ran
 that ratio; the table adds its value at three named error levels (0.5 %, 1 % and 5 %
 of R) for every rule family and class.
 
-What it shows (60 s, this version; the JSON holds every number): see ``headline_text``
-in the output; the measured result is stated in the README.
+What it shows (60 s; the JSON holds every number). The rules available in this
+version are DFJ, its dynamic variant, the z-drift rule (these three need listening:
+neighbours surface with a vehicle that triggers) and the hub rule (no listening);
+every point of their grids is CERTIFIED. Against the best schedule front (the common
+period that also surfaces at the turns, worst of 8 phases; ``N floor(T/tau*) = 300``
+surfacings is its floor):
+
+* the headline, the hub rule (no listening): median saving 1.41x over the errors both
+  fronts reach (2.1e-4 to 0.11 m; from 0.41x, where only its runs without a dead band
+  reach the error, to 2.12x; fewer surfacings on 87 % of the range); 1.52x at 1 cm,
+  1.64x at 2 cm, 1.89x at 10 cm. The 2x target is not met;
+* the z-drift rule (listening) 2.81x at the median (3.4x-3.8x at the three levels);
+  DFJ 0.82x and the dynamic rule 0.81x: a schedule is cheaper for them;
+* one vehicle displaced by R: the hub rule 1.55x (fewer surfacings on the whole
+  range), the z-drift rule 1.85x; holding still 25 s after each leg changes nothing
+  but the breaks (1.42x, 2.87x): under this information model a path enters the error
+  dynamics only through its break times.
+
+Why the schedule is hard to beat here: over 5 decades of error its front only falls
+from 372 to 316 surfacings (its stability floor plus the turns), while a rule's
+dead band sets its error; the saving comes from the dead band (an idle fleet stops
+surfacing) and is limited by the price of not listening.
 """
 
 from __future__ import annotations
@@ -249,10 +269,13 @@ def savings_table(cmps: dict) -> str:
             + f"{'/oracle':>9}")
     lines = ["saving x = surfacings of the best schedule front / of the rule's CERTIFIED "
              "front at equal error (> 1: the rule needs fewer)",
-             f"information model: {first.information_model.get('text', '')}",
+             "information model (every class): "
+             + first.information_model.get("text", "").split(" (turns at")[0],
              f"error e: {first.criterion.get('text', '')}", "", head, "-" * len(head)]
     for name, cmp in cmps.items():
-        lines.append(name)
+        turns = cmp.scenario.get("breaks") or []
+        lines.append(f"{name}: turns at {', '.join(f'{t:g}' for t in turns)} s" if turns
+                     else f"{name}: stationary")
         for s in cmp.savings():
             if s["front"] != "certified" or s["against"] != "best schedule":
                 continue

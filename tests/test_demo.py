@@ -104,7 +104,8 @@ def test_the_table_says_its_units_and_explains_every_abbreviation(quick):
     for word in ("listens =", "common e range", "median", "below", "at <level>",
                  "/oracle", "R = 2 m"):
         assert word in legend, word
-    assert "information model: held velocity, every scheme surfaces" in text
+    assert "information model (every class): held velocity, every scheme surfaces" in text
+    assert "holds still 25 s after each 15 s leg: turns at 15 s" in text
     for name in demo.CLASSES:
         assert name in text
     ft = demo.front_table(cmps[demo.HEADLINE_CLASS], numbers["headline"])
