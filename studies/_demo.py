@@ -391,11 +391,11 @@ def _overview(res, cmp, point, horizon):
                 "error", ax=ax1, color="tab:orange", linestyle="--",
                 label=f"{r.label} (worst phase): {r.surfacings} surfacings, error "
                       f"{r.error:.2g} m <= {point.error:.2g} m")
-    ax1.axvspan(0, cmp.scenario["horizon"] / 3, color="0.92", zorder=0,
-                label="transient (not in the error e)")
+    ax1.axvline(cmp.scenario["horizon"] / 3, color="0.5", ls="--", lw=0.8,
+                label="end of the transient: the error e is the peak after it")
     ax1.set_xlabel("time (s)")
     ax1.set_ylabel("formation error |x - x_f| (m, all vehicles)")
-    ax1.legend(fontsize=7, loc="upper right")
+    ax1.legend(fontsize=7, loc="lower left")
     ax1.set_title("formation error of the references (turns dotted)")
     ax2 = fig.add_subplot(gs[1, 1])
     res.plot("timeline", ax=ax2)
