@@ -20,8 +20,10 @@
   :func:`max_tau_lmi` / :func:`max_certified_tau`: LMI certificates (cvxpy +
   CLARABEL, re-checked with numpy) for asynchronous and synchronous sampling and for
   trigger conditions.
-* :func:`compare_schedules`: rules against common / individual periods tuned to the
-  same error, each verdict from :func:`certify_trigger`.
+* :func:`compare_schedules`: fronts of surfacings against error for every rule over its
+  parameters, every schedule over its periods (worst over phases) and the oracle, and
+  the saving between them at equal error; each rule point's verdict from
+  :func:`certify_trigger`.
 
 Each name is imported from its module on first use (:mod:`optform._lazy`), so that a
 command loads what it needs only: ``optform margins`` neither numba nor the engine,
@@ -49,11 +51,12 @@ _MODULES = {
     "_trigger_lmi": ("asynchronous_lmi", "synchronous_lmi", "trigger_lmi", "max_tau_lmi",
                      "LMICertificate", "TauMaxCertificate"),
     "_savings": ("compare_schedules", "ScheduleComparison", "SchemeRow", "ErrorCriterion",
-                 "Tuning", "CommonPeriodFamily", "PeriodicWithBreaksFamily",
-                 "IndividualPeriodsFamily", "default_rules", "default_baselines",
-                 "default_epsilon", "EPSILON_FRACTION", "SETTLE_FRACTION",
-                 "FinalErrorCriterion", "scan_values", "select_tuned", "schedule_context",
-                 "rule_verdict"),
+                 "InformationModel", "RuleFamily", "CommonPeriodFamily",
+                 "IndividualPeriodsFamily", "Front", "pareto_front", "front_saving",
+                 "default_grid", "default_levels", "default_rule_families",
+                 "default_baselines", "default_epsilon", "rule_label", "schedule_context",
+                 "rule_verdict", "EPSILON_FRACTION", "SETTLE_FRACTION", "PHASES", "SIGMAS",
+                 "EPSILON_FACTORS", "KAPPAS", "LEVEL_FRACTIONS", "DEFAULT_RULES", "ORACLE"),
     # public so that tests and users need no private module (issue 13 item 6)
     "_counterexample": ("scenario_to_toml",),
 }
