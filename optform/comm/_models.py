@@ -68,11 +68,16 @@ class Schedule:
     clamp : (k,) int8 array
         What limited each time: 0 nothing, 1 ``tau_min``, 2 ``tau_max``, 3 a path
         break (:mod:`optform.comm._rules._clamp`).
+    breach : (k,) float array or None
+        A trigger rule's report that float64 cannot honour its condition from now on
+        for that vehicle (> 0: the relative breach; 0: honoured); the engine then stops
+        the run (:mod:`optform.sim._accumulation`). None: nothing reported.
     """
 
     vehicles: np.ndarray
     times: np.ndarray
     clamp: np.ndarray = field(default=None)
+    breach: np.ndarray | None = None
 
     def __post_init__(self):
         v = np.atleast_1d(np.asarray(self.vehicles, dtype=np.int64))

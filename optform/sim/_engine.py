@@ -35,8 +35,6 @@ __all__ = ["simulate", "SAMPLE_EVENT_LIMIT"]
 #: stays below this many entries (exact kinks in plots); beyond it, only the grid
 #: (exactness is kept by ``Result.positions_at``, which reads the events table)
 SAMPLE_EVENT_LIMIT = 2_000_000
-#: relative length below which a scheduled interval counts as zero for Zeno detection
-ZENO_INTERVAL = 1e-9
 
 
 class _Progress:
@@ -203,15 +201,29 @@ def _event_sets(state, model, triggered):
     return up, upd, resched
 
 
-def _run_reference(scenario, state, model, progress, max_zero_intervals=1000,
-                   max_rows=None):
+def _run_reference(scenario, state, model, progress, max_rows=None):
     """Plain heap loop: every model, every rule (a user rule's ``schedule`` written in
     Python included). Returns the same as the compiled loops.
 
     After every event the updated vehicles' positions and velocities must satisfy
     ``|x|, |u| <= STATE_LIMIT`` (else the run stops: ``extra["_failure"]``), and the
-    events table stays below ``max_rows`` rows (else ``extra["_limit"]``)."""
-    from ._vcheck import LYAPUNOV_CHECK_LIMIT, QMatrix, is_increase, vdot_at
+    events table stays below ``max_rows`` rows (else ``extra["_limit"]``). An
+    accumulation of events (:mod:`optform.sim._accumulation`) stops the run before the
+    event at which it is detected; a trigger rule's parts are audited as in the compiled
+    loop (:mod:`optform.sim._kernel_triggered`)."""
+    from ..comm import TriggerRule
+    from ._accumulation import accumulation_stats, deadlock_alias, detector_state, note_trigger
+    from ._vcheck import (
+        LYAPUNOV_CHECK_LIMIT,
+        QMatrix,
+        audit_ball,
+        audit_dict,
+        audit_interval,
+        audit_monotone,
+        is_increase,
+        new_audit,
+        vdot_at,
+    )
 
     n, dim = state.n, state.dim
     horizon = scenario.horizon
@@ -226,16 +238,32 @@ def _run_reference(scenario, state, model, progress, max_zero_intervals=1000,
     event_times = []
     version = np.zeros(n, np.int64)
     heap: list = []
-    zero_run = np.zeros(n, np.int64)
     clamp_now = np.zeros(n, np.int8)
     last_row = np.zeros(n)
     stats = {"lyapunov_checked": bool(check_v), "lyapunov_increases": 0,
-             "lyapunov_first_increase": None, "deadlock": None}
+             "lyapunov_first_increase": None, "accumulation": None}
     s_idx = 0
     n_events = 0
     limit = _guards.STATE_LIMIT
     max_rows = np.iinfo(np.int64).max if max_rows is None else int(max_rows)
     health = {"fail": None, "limit": None}
+    # accumulation detector and the audits of the rule's parts
+    rule = model if isinstance(model, TriggerRule) else None
+    if rule is not None:
+        parts, acc_prm = _part_audit_data(state, rule)
+    else:
+        from ._accumulation import detector_params
+
+        parts = None
+        acc_prm = detector_params(state.gain, float(np.abs(state.data).sum(axis=1).max()
+                                                    if state.data.size else 1.0))
+    det = detector_state(n)
+    aud = new_audit()
+    do_ball = parts is not None and bool(np.isfinite(parts["radius"]).any())
+    do_mini = parts is not None and bool((parts["h_min"] > 0).any() or (parts["travel"] > 0).any())
+    mono = {"slack": 0.0 if parts is None else float(parts["slack"][~state.idle].sum()),
+            "w": bool(parts and parts["monotone_w"]), "v0": -1.0, "int": 0.0, "t": 0.0}
+    speed = np.zeros(n)
 
     def emit_samples(upto):
         nonlocal s_idx
@@ -245,7 +273,7 @@ def _run_reference(scenario, state, model, progress, max_zero_intervals=1000,
             sample_vel.append(state.u.copy())
             s_idx += 1
 
-    def note_increase(t, left=False):
+    def note_increase(t, left=False, first=False):
         center = np.asarray(state.path.center(t), dtype=float)
         # just before an event the held velocities meet the path's velocity of the
         # segment that ends there (the left limit at a path break)
@@ -256,24 +284,56 @@ def _run_reference(scenario, state, model, progress, max_zero_intervals=1000,
             stats["lyapunov_increases"] += 1
             if stats["lyapunov_first_increase"] is None:
                 stats["lyapunov_first_increase"] = float(t)
+        if first:
+            mono["v0"] = float(v)
+        if parts is not None:
+            audit_monotone(aud, float(t), vdot, v, noise, state.gain, q.rmax, mono["slack"],
+                           mono["w"], mono["v0"],
+                           mono["int"] + state.gain * mono["slack"] * (t - mono["t"]))
 
-    def process(up, upd, t, first=False):
+    def audit_balls(vehicles, t):
+        center = np.asarray(state.path.center(t), dtype=float)
+        for v in vehicles:
+            audit_ball(aud, int(v), float(t), state.indptr, state.indices, state.data,
+                       state.x_rec, state.t_rec, state.u, state.offsets, center,
+                       float(parts["radius"][v]))
+
+    def process(up, upd, t, first=False, trig=()):
         nonlocal n_events
         emit_samples(t)
+        if parts is not None:
+            mono["int"] += state.gain * mono["slack"] * (t - mono["t"])
+            mono["t"] = t
         if check_v and not first:
             note_increase(t, left=True)
+        if do_mini and not first:
+            for v in trig:
+                if clamp_now[v] <= 1:
+                    audit_interval(aud, int(v), float(t), float(t - state.t_hat[v]),
+                                   float(parts["h_min"][v]), float(parts["travel"][v]),
+                                   float(speed[v]))
         is_up = np.isin(upd, up)
         interval = np.full(upd.size, np.nan) if first else t - last_row[upd]
         oldest = np.array([t - state.t_hat[state.neighbors(i)].min()
                            if state.neighbors(i).size else 0.0 for i in upd])
+        was_idle = state.idle[upd].copy()
         state.apply_event(up, upd, t, from_broadcast=from_broadcast, deadband=deadband)
         last_row[upd] = t
+        if parts is not None:
+            mono["slack"] = float(parts["slack"][~state.idle].sum())
+            spd = np.sqrt(np.sum((state.u[upd] - state.feedforward(t)) ** 2, axis=1))
+            speed[upd] = np.where(is_up, spd, np.maximum(speed[upd], spd))
         with np.errstate(invalid="ignore"):
             ok = ((np.abs(state.x_rec[upd]) <= limit) & (np.abs(state.u[upd]) <= limit)).all(axis=1)
         if not ok.all():
             health["fail"] = (float(t), int(upd[np.flatnonzero(~ok)[0]]))
+        if do_ball and health["fail"] is None:
+            near = state.neighbour_union(upd)
+            idle_pre = np.zeros(n, bool)
+            idle_pre[upd] = was_idle
+            audit_balls(near[state.idle[near] | idle_pre[near]], t)
         if check_v and health["fail"] is None:
-            note_increase(t)
+            note_increase(t, first=first)
         cols["time"].append(np.full(upd.size, t))
         cols["vehicle"].append(upd.copy())
         cols["position"].append(state.x_rec[upd].copy())
@@ -293,11 +353,21 @@ def _run_reference(scenario, state, model, progress, max_zero_intervals=1000,
             if np.isfinite(tn):
                 heapq.heappush(heap, (float(tn), int(v), int(version[v])))
 
+    def breached(sched, t):
+        """The rule reports that it cannot honour its condition from ``t`` on."""
+        if sched.breach is None or not np.any(sched.breach > 0):
+            return False
+        stats["accumulation"] = accumulation_stats(3, float(t),
+                                                   sched.vehicles[sched.breach > 0], det)
+        return True
+
     everyone = np.arange(n, dtype=np.int64)
     process(everyone, everyone, 0.0, first=True)
     if health["fail"] is None:
-        push(model.schedule(state, everyone, 0.0))
-    while heap and health["fail"] is None:
+        sched = model.schedule(state, everyone, 0.0)
+        if not breached(sched, 0.0):
+            push(sched)
+    while heap and health["fail"] is None and stats["accumulation"] is None:
         t, v, ver = heapq.heappop(heap)
         if ver != version[v]:
             continue
@@ -309,33 +379,39 @@ def _run_reference(scenario, state, model, progress, max_zero_intervals=1000,
             if ver2 == version[v2]:
                 triggered.append(v2)
         trig = np.unique(np.asarray(triggered, dtype=np.int64))
+        found = [(int(c), ts, int(w)) for w in trig
+                 for c, ts in [note_trigger(int(w), float(t), det, acc_prm)] if c > 0]
+        if found:  # an accumulation: stop before recording this event
+            cause = min(c for c, _, _ in found)
+            t_star = max(ts for _, ts, _ in found)
+            stats["accumulation"] = accumulation_stats(cause, min(t_star, horizon),
+                                                       [w for _, _, w in found], det)
+            break
         up, upd, resched = _event_sets(state, model, trig)
         if n_events + upd.size > max_rows:
             health["limit"] = float(t)
             break
-        process(up, upd, t)
+        process(up, upd, t, trig=trig)
         if health["fail"] is not None:
             break
         sched = model.schedule(state, resched, t)
-        # an interval this short counts as zero: a Zeno accumulation of ever smaller
-        # positive intervals is caught like an exact re-trigger at xi = 0
-        is_zero = sched.times <= t + ZENO_INTERVAL * max(1.0, abs(t))
-        zero_run[sched.vehicles] = np.where(is_zero, zero_run[sched.vehicles] + 1, 0)
-        if is_zero.any() and zero_run.max() >= max_zero_intervals:
-            worst = int(np.argmax(zero_run))
-            stats["deadlock"] = {"time": float(t), "vehicle": worst,
-                                 "zero_intervals": int(zero_run[worst])}
+        if breached(sched, t):
             break
         push(sched)
         progress.update(t, n_events)
-    horizon_end = stats["deadlock"]["time"] if stats["deadlock"] else horizon
+    acc = stats["accumulation"]
+    last_t = event_times[-1] if event_times else 0.0
+    horizon_end = max(acc["time"], last_t) if acc else horizon
     stopped = health["fail"][0] if health["fail"] else health["limit"]
     if stopped is not None:
         horizon_end = stopped
-    if check_v and stats["deadlock"] is None and stopped is None and event_times \
-            and horizon > event_times[-1]:
-        note_increase(horizon, left=True)  # V' is linear: the far end of the last interval
-    emit_samples(horizon_end)  # after a deadlock the samples stop where the run stopped
+    if stopped is None and horizon_end > last_t:
+        # V' is linear and |z_i| convex between events: the far end of the last interval
+        if check_v and (acc is None or acc["cause"] != "condition not honoured in float64"):
+            note_increase(horizon_end, left=True)
+        if do_ball:
+            audit_balls(np.flatnonzero(state.idle), horizon_end)
+    emit_samples(horizon_end)  # after an accumulation the samples stop where the run stopped
     cat = lambda k, shape: np.concatenate(cols[k]) if cols[k] else np.zeros(shape)  # noqa: E731
     events = EventTable(time=cat("time", 0), vehicle=cat("vehicle", 0).astype(np.int64),
                         position=cat("position", (0, dim)), velocity=cat("velocity", (0, dim)),
@@ -354,6 +430,9 @@ def _run_reference(scenario, state, model, progress, max_zero_intervals=1000,
     elif health["limit"] is not None:
         stats["_limit"] = {"time": health["limit"], "rows": n_events, "max_rows": max_rows}
     t_s, pos, vel = _add_event_samples(events, scenario.initial, ev_t, t_s, pos, vel, n)
+    stats["deadlock"] = deadlock_alias(acc)
+    stats["audit"] = (None if parts is None else
+                      _audit_stats(audit_dict(aud, parts["kinds"]), check_v))
     stats["horizon_reached"] = float(horizon_end)
     ref = scenario.formation.positions(t_s)
     return t_s, pos, vel, ref, events, stats
@@ -386,11 +465,23 @@ def _path_pieces(path, horizon, dim):
     return tb, cb, vb
 
 
-def _run_triggered(scenario, state, rule, progress, max_zero_intervals=1000, max_rows=None):
+def _part_audit_data(state, rule):
+    """``(part data of the rule's guarantee, detector parameters)`` for an event loop."""
+    from ..comm import LoopData
+    from ._accumulation import detector_params
+
+    loop = LoopData.from_state(state)
+    parts = rule.part_data(loop, state.claimed_lyapunov(0.0))
+    return parts, detector_params(state.gain, float(loop.row_sum.max()))
+
+
+def _run_triggered(scenario, state, rule, progress, max_rows=None):
     """The compiled loop of :mod:`optform.sim._kernel_triggered` for a built-in rule
-    (health check and row limit as in :func:`_run_reference`)."""
+    (health check, row limit, accumulation detector and audits as in
+    :func:`_run_reference`)."""
+    from ._accumulation import accumulation_stats, deadlock_alias, detector_state
     from ._kernel_triggered import run_triggered
-    from ._vcheck import LYAPUNOV_CHECK_LIMIT, QMatrix
+    from ._vcheck import LYAPUNOV_CHECK_LIMIT, QMatrix, audit_dict, new_audit
 
     n, dim = state.n, state.dim
     pieces = _path_pieces(state.path, scenario.horizon, dim)
@@ -399,13 +490,19 @@ def _run_triggered(scenario, state, rule, progress, max_zero_intervals=1000, max
     check_v = state.lyapunov_matrices is not None and n <= LYAPUNOV_CHECK_LIMIT
     q = QMatrix(state.lyapunov_matrices if check_v else state.matrices)
     c = QMatrix(state.matrices)
+    parts, acc_prm = _part_audit_data(state, rule)
     flags = np.array([rule.neighbours_upload, rule.neighbours_update, rule.reschedule_neighbours,
-                      rule.control_from_broadcast, rule.needs_lyapunov, check_v], dtype=np.bool_)
+                      rule.control_from_broadcast, rule.needs_lyapunov, check_v,
+                      parts["monotone_w"], bool(np.isfinite(parts["radius"]).any()),
+                      bool((parts["h_min"] > 0).any() or (parts["travel"] > 0).any())],
+                     dtype=np.bool_)
     breaks = state.path_breaks() if rule.clamp.at_path_breaks else np.zeros(0)
     if progress.enabled and n >= 10_000:
         print(f"[{scenario.name}] compiled self-triggered loop: {n} vehicles, rule "
               f"{rule.rule_name!r}", file=sys.stderr)
     gp = np.array(data.gp, dtype=float)
+    det = detector_state(n)
+    aud = new_audit()
     out = run_triggered(
         rule.kernel, flags, float(scenario.horizon), state.gain, state.indptr, state.indices,
         np.ascontiguousarray(state.data), state.t_rec, state.x_rec, state.u, state.t_hat,
@@ -414,25 +511,23 @@ def _run_triggered(scenario, state, rule, progress, max_zero_intervals=1000, max
         np.ascontiguousarray(data.vp, dtype=float), gp,
         np.asarray(rule.deadband(n), dtype=float), lo, hi, np.asarray(breaks, dtype=float),
         q.indptr, q.indices, q.data, q.consensus, q.rmax, c.indptr, c.indices, c.data,
-        c.consensus, c.rmax, ZENO_INTERVAL, max_zero_intervals, 16 * n + 1024,
-        LYAPUNOV_CHECK_LIMIT, _guards.STATE_LIMIT,
+        c.consensus, c.rmax, acc_prm, det, parts["slack"], parts["radius"], parts["h_min"],
+        parts["travel"], aud, 16 * n + 1024, LYAPUNOV_CHECK_LIMIT, _guards.STATE_LIMIT,
         np.iinfo(np.int64).max if max_rows is None else int(max_rows))
-    (rows, ev_t, ev_v, ev_p, ev_u, ev_i, ev_c, ev_o, ev_r, n_inc, first_inc, dl_t, dl_v,
-     dl_n, status, st_t, st_v) = out
+    (rows, ev_t, ev_v, ev_p, ev_u, ev_i, ev_c, ev_o, ev_r, n_inc, first_inc, acc_c, acc_t,
+     acc_v, status, st_t, st_v, t_end) = out
     events = EventTable(time=ev_t, vehicle=ev_v, position=ev_p, velocity=ev_u, interval=ev_i,
                         clamp=ev_c, oldest_record=ev_o, role=ev_r)
-    deadlock = None
-    if dl_v >= 0:
-        deadlock = {"time": float(dl_t), "vehicle": int(dl_v), "zero_intervals": int(dl_n)}
-    end = deadlock["time"] if deadlock else scenario.horizon
+    acc = None
+    if acc_c > 0:
+        acc = accumulation_stats(int(acc_c), float(t_end), np.flatnonzero(acc_v), det)
+    end = float(t_end)
     stats = {}
     if status == 1:
         stats["_failure"] = _failure(events, st_t, st_v, "compiled self-triggered loop")
         events = _events_before(events, st_t)
-        end = float(st_t)
     elif status == 2:
         stats["_limit"] = {"time": float(st_t), "rows": int(rows), "max_rows": int(max_rows)}
-        end = float(st_t)
     t_s = np.linspace(0.0, scenario.horizon, max(int(scenario.samples), 2))
     t_s = t_s[t_s <= end]
     traj = PiecewiseLinear(events, scenario.initial)
@@ -442,9 +537,21 @@ def _run_triggered(scenario, state, rule, progress, max_zero_intervals=1000, max
     stats |= {"lyapunov_checked": bool(check_v),
               "lyapunov_increases": int(n_inc) if check_v else 0,
               "lyapunov_first_increase": float(first_inc) if n_inc else None,
-              "deadlock": deadlock, "horizon_reached": float(end)}
+              "accumulation": acc, "deadlock": deadlock_alias(acc),
+              "audit": _audit_stats(audit_dict(aud, parts["kinds"]), check_v),
+              "horizon_reached": end}
     ref = scenario.formation.positions(t_s)
     return t_s, pos, vel, ref, events, stats
+
+
+def _audit_stats(audit: dict, check_v: bool) -> dict:
+    """``stats["audit"]``: the monotone part is checked only where ``V'`` is (else
+    ``checked`` 0 and a note)."""
+    mono = audit.get("monotone")
+    if mono is not None and not check_v:
+        mono["note"] = ("not checked: no sound V for this law and graph, or N above "
+                        "LYAPUNOV_CHECK_LIMIT")
+    return audit
 
 
 # ------------------------------------------------------------------ entry point

@@ -20,12 +20,14 @@ import warnings
 import numpy as np
 
 from ..comm._rules._kernels import njit
-from ._vcheck import is_increase, vdot_at
+from ._accumulation import note_trigger
+from ._vcheck import audit_ball, audit_interval, audit_monotone, is_increase, vdot_at
 
 __all__ = ["run_triggered", "CACHED_LOOPS", "FLAG_UPLOAD", "FLAG_UPDATE", "FLAG_RESCHEDULE", "FLAG_BROADCAST",
-           "FLAG_NEEDS_V", "FLAG_CHECK_V"]
+           "FLAG_NEEDS_V", "FLAG_CHECK_V", "FLAG_MONOTONE_W", "FLAG_BALL", "FLAG_MIN_INTERVAL"]
 
-FLAG_UPLOAD, FLAG_UPDATE, FLAG_RESCHEDULE, FLAG_BROADCAST, FLAG_NEEDS_V, FLAG_CHECK_V = range(6)
+(FLAG_UPLOAD, FLAG_UPDATE, FLAG_RESCHEDULE, FLAG_BROADCAST, FLAG_NEEDS_V, FLAG_CHECK_V,
+ FLAG_MONOTONE_W, FLAG_BALL, FLAG_MIN_INTERVAL) = range(9)
 
 
 # ------------------------------------------------------------------ indexed heap
@@ -225,14 +227,29 @@ def _v_exact(t, cp, ci, cd, consensus, x_rec, t_rec, u, offsets, center, ff):
 def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat,
                   zhat, idle, next_t, extra, offsets, tb, cb, vb, vp, gp, deadband, tmin, tmax,
                   breaks, qp, qi, qd, q_consensus, q_rmax, cp, ci, cd, c_consensus, c_rmax,
-                  zeno_interval, max_zero, capacity, track_min, state_limit, max_rows):
+                  acc_prm, det, slack, radius, h_min, travel, aud, capacity, track_min,
+                  state_limit, max_rows):
     """Run a self-triggered rule from the deployment at ``t = 0`` to ``horizon``.
 
     Returns ``(n_rows, time, vehicle, position, velocity, interval, clamp, oldest, role,
-    n_increase, first_increase, deadlock_time, deadlock_vehicle, deadlock_count,
-    status, status_time, status_vehicle)``.
+    n_increase, first_increase, acc_cause, acc_time, acc_vehicles, status, status_time,
+    status_vehicle, t_end)``.
     ``(qp, qi, qd)`` is the audited ``Q``; ``(cp, ci, cd)`` the claimed ``M`` whose
     ``V(t)`` rules with ``needs_lyapunov`` read in ``gp[0]``.
+
+    Accumulations (:mod:`optform.sim._accumulation`): ``det (N, 6)`` is the detector's
+    state, ``acc_prm`` its parameters; a kernel that returns a negative time reports
+    that its condition cannot be honoured in float64 (cause 3). ``acc_cause`` 0 (none),
+    1, 2 or 3, ``acc_time`` the extrapolated ``t*``, ``acc_vehicles (N,)`` a mask.
+    The run stops before recording an event at or after ``t*``.
+
+    Audits of the guarantee's parts, written in ``aud (3, 5)`` (:func:`audit_note`):
+    the monotone part at every check of ``V'`` (``V' <= K sum_active slack_i``, or with
+    ``FLAG_MONOTONE_W`` only ``V <= V(0)``), the ball ``|z_i| <= radius_i`` of every idle
+    vehicle whose ``z_i`` changes slope (flag ``FLAG_BALL``), the minimum interval at
+    every own trigger whose interval the rule chose (clamp 0 or 1; ``FLAG_MIN_INTERVAL``):
+    ``interval >= max(h_min_i, travel_i / s_i)`` with ``s_i`` the largest ``|u_i - x_f'|``
+    held since the vehicle's last broadcast.
 
     ``status`` is 0 (ran to the horizon or deadlocked), 1 (a vehicle's position or
     velocity left ``|x|, |u| <= state_limit`` at ``status_time``: one comparison per axis
@@ -247,6 +264,9 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
     from_bc = flags[FLAG_BROADCAST]
     needs_v = flags[FLAG_NEEDS_V]
     check_v = flags[FLAG_CHECK_V]
+    mono_w = flags[FLAG_MONOTONE_W]
+    do_ball = flags[FLAG_BALL]
+    do_mini = flags[FLAG_MIN_INTERVAL]
     center = np.zeros(d)
     ff = np.zeros(d)
     # outputs
@@ -271,16 +291,26 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
     xi = np.empty(n)
     last_row = np.zeros(n)
     clamp_now = np.zeros(n, np.int8)
-    zero_run = np.zeros(n, np.int64)
     heap = np.empty(n, np.int64)
     pos = np.full(n, -1, np.int64)
     key = np.full(n, math.inf)
     size = 0
     n_inc = 0
     first_inc = -1.0
-    dl_time = -1.0
-    dl_veh = -1
-    dl_count = 0
+    acc_cause = 0
+    acc_time = -1.0
+    acc_veh = np.zeros(n, np.bool_)
+    stamp_z = np.full(n, -1, np.int64)
+    set_z = np.empty(n, np.int64)
+    was_idle = np.zeros(n, np.bool_)
+    speed = np.zeros(n)
+    slack_act = 0.0
+    for v in range(n):
+        if not idle[v]:
+            slack_act += slack[v]
+    v_start = -1.0
+    w_int = 0.0
+    t_slack = 0.0
     status = 0
     st_time = -1.0
     st_veh = -1
@@ -304,6 +334,20 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
     first = True
     while True:
         _path_at(tb, cb, vb, t, center, ff)
+        # ---- an accumulation of the triggered vehicles' own intervals stops the run
+        # before this event is recorded
+        if not first:
+            for q in range(n_t):
+                v = set_t[q]
+                c, ts = note_trigger(v, t, det, acc_prm)
+                if c > 0:
+                    acc_veh[v] = True
+                    if acc_cause == 0 or c < acc_cause:
+                        acc_cause = c
+                    if ts > acc_time:
+                        acc_time = ts
+            if acc_cause > 0:
+                break
         # ---- who takes part
         tag = ev_id
         nb = _mark_union(set_t, n_t, upload, indptr, indices, stamp_b, tag, set_b, 0)
@@ -314,6 +358,8 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
         _sort_prefix(set_r, nr)
         _sort_prefix(set_s, ns)
         # ---- V' just before (with the path velocity of the segment ending at t)
+        w_int += K * slack_act * (t - t_slack)
+        t_slack = t
         if check_v and not first:
             _path_at(tb, cb, vb, t, center, ff, True)
             vd, vv, noise = vdot_at(t, qp, qi, qd, q_consensus, x_rec, t_rec, u, offsets, center, ff)
@@ -322,6 +368,13 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
                 n_inc += 1
                 if first_inc < 0:
                     first_inc = t
+            audit_monotone(aud, t, vd, vv, noise, K, q_rmax, slack_act, mono_w, v_start, w_int)
+        # ---- minimum interval at every own trigger whose interval the rule chose
+        if do_mini and not first:
+            for q in range(n_t):
+                v = set_t[q]
+                if clamp_now[v] <= 1:
+                    audit_interval(aud, v, t, t - t_hat[v], h_min[v], travel[v], speed[v])
         # ---- rows (before the update: interval and oldest broadcast used)
         if rows + nr > max_rows:
             status = 2
@@ -380,6 +433,10 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
                     qe_buf[v, k], _ = _qe_qde(v, t, cp, ci, cd, k, x_rec, t_rec, u, offsets,
                                               center, ff)
         # ---- switch
+        if do_ball:
+            nz = _mark_union(set_r, nr, True, indptr, indices, stamp_z, tag, set_z, 0)
+            for q in range(nr):
+                was_idle[set_r[q]] = idle[set_r[q]]
         for q in range(nr):
             v = set_r[q]
             for k in range(d):
@@ -398,8 +455,16 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
                 for k in range(d):
                     zhat[v, k] = corr[v, k]
                     u[v, k] = ff[k] if new_idle else ff[k] - K * corr[v, k]
+            if new_idle != idle[v]:
+                slack_act += -slack[v] if new_idle else slack[v]
             idle[v] = new_idle
             last_row[v] = t
+            spd = 0.0
+            for k in range(d):
+                spd += (u[v, k] - ff[k]) * (u[v, k] - ff[k])
+            spd = math.sqrt(spd)
+            if stamp_b[v] == tag or spd > speed[v]:
+                speed[v] = spd
             for k in range(d):
                 o_pos[rows + q, k] = x_rec[v, k]
                 o_vel[rows + q, k] = u[v, k]
@@ -411,6 +476,13 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
             status = 1
             st_time = t
             break
+        # ---- the ball of every idle vehicle whose z changes slope here
+        if do_ball:
+            for q in range(nz):
+                v = set_z[q]
+                if idle[v] or (stamp_r[v] == tag and was_idle[v]):
+                    audit_ball(aud, v, t, indptr, indices, data, x_rec, t_rec, u, offsets,
+                                center, radius[v])
         # ---- V' just after
         if check_v:
             vd, vv, noise = vdot_at(t, qp, qi, qd, q_consensus, x_rec, t_rec, u, offsets, center, ff)
@@ -418,6 +490,9 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
                 n_inc += 1
                 if first_inc < 0:
                     first_inc = t
+            if first:
+                v_start = vv
+            audit_monotone(aud, t, vd, vv, noise, K, q_rmax, slack_act, mono_w, v_start, w_int)
         # ---- next times
         if needs_v:
             if tracked:
@@ -462,8 +537,14 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
                 lo_b = mid + 1
         kb = lo_b
         nbreak = breaks[kb] if kb < breaks.size else math.inf
-        any_zero = False
-        worst = -1
+        # a negative time: the kernel cannot honour its condition in float64 from here
+        for q in range(ns):
+            if xi[q] < 0.0:
+                acc_veh[set_s[q]] = True
+                acc_cause = 3
+                acc_time = t
+        if acc_cause > 0:
+            break
         for q in range(ns):
             v = set_s[q]
             tn = t + xi[q]
@@ -480,19 +561,7 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
                 c = 3
             clamp_now[v] = c
             next_t[v] = tn
-            if tn <= t + zeno_interval * max(1.0, abs(t)):
-                zero_run[v] += 1
-                any_zero = True
-                if zero_run[v] >= max_zero and (worst < 0 or v < worst):
-                    worst = v
-            else:
-                zero_run[v] = 0
             size = _heap_set(heap, pos, key, size, v, tn)
-        if any_zero and worst >= 0:
-            dl_time = t
-            dl_veh = worst
-            dl_count = zero_run[worst]
-            break
         # ---- next event
         first = False
         if size == 0:
@@ -509,20 +578,35 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
         _sort_prefix(set_t, n_t)
         t = t_next
         ev_id += 1
-    if check_v and dl_veh < 0 and status == 0 and horizon > t:
-        # V' is linear between events: the last interval's far end decides it
+    # the end of the run: the horizon, t* of an accumulation (its last interval runs on
+    # the held velocities), or the time of a failure / of the row limit
+    t_end = horizon
+    if acc_cause > 0:
+        t_end = min(max(acc_time, t_slack), horizon)
+    elif status != 0:
+        t_end = st_time
+    if status == 0 and t_end > t_slack:
+        # V' is linear between events and |z_i| convex: the last interval's far end decides
         for k in range(d):
             center[k] = 0.0
-        _path_at(tb, cb, vb, horizon, center, ff, True)
-        vd, vv, noise = vdot_at(horizon, qp, qi, qd, q_consensus, x_rec, t_rec, u, offsets,
-                                center, ff)
-        if is_increase(vd, vv, noise, K, q_rmax):
-            n_inc += 1
-            if first_inc < 0:
-                first_inc = horizon
+        _path_at(tb, cb, vb, t_end, center, ff, True)
+        if check_v and acc_cause != 3:
+            vd, vv, noise = vdot_at(t_end, qp, qi, qd, q_consensus, x_rec, t_rec, u, offsets,
+                                    center, ff)
+            if is_increase(vd, vv, noise, K, q_rmax):
+                n_inc += 1
+                if first_inc < 0:
+                    first_inc = t_end
+            audit_monotone(aud, t_end, vd, vv, noise, K, q_rmax, slack_act, mono_w, v_start,
+                           w_int + K * slack_act * (t_end - t_slack))
+        if do_ball:
+            for v in range(n):
+                if idle[v]:
+                    audit_ball(aud, v, t_end, indptr, indices, data, x_rec, t_rec, u, offsets,
+                                center, radius[v])
     return (rows, o_time[:rows], o_veh[:rows], o_pos[:rows], o_vel[:rows], o_int[:rows],
-            o_clamp[:rows], o_old[:rows], o_role[:rows], n_inc, first_inc, dl_time, dl_veh,
-            dl_count, status, st_time, st_veh)
+            o_clamp[:rows], o_old[:rows], o_role[:rows], n_inc, first_inc, acc_cause, acc_time,
+            acc_veh, status, st_time, st_veh, t_end)
 
 
 # numba caches a function that takes a compiled function as an *argument* under a key

@@ -71,10 +71,19 @@ STATS_SCHEMA = {
     "lyapunov_final": ((float, _NONE), "V at the last sample (None where undefined)"),
     "lyapunov_sampled_increase": ((bool, _NONE), "V grew between two samples by more than "
                                                  "1e-12 V(0) (None where undefined)"),
-    "deadlock": ((dict, _NONE), "{time, vehicle, zero_intervals} when a trigger rule kept "
-                                "re-triggering with zero intervals (Zeno); None otherwise"),
-    "zeno": ((bool,), "deadlock is not None"),
-    "horizon_reached": ((float,), "time the run reached (s): the horizon, or the deadlock time"),
+    "accumulation": ((dict, _NONE), "{time, vehicles, ratio, events, cause} when the run "
+                                    "stopped at an accumulation of events (Zeno) at time t* "
+                                    "(optform.sim._accumulation: shrinking intervals, "
+                                    "intervals below the resolution of t, or a condition "
+                                    "float64 cannot honour); None otherwise"),
+    "deadlock": ((dict, _NONE), "the same as accumulation, with the keys vehicle and "
+                                "zero_intervals of optform < 0.3"),
+    "zeno": ((bool,), "accumulation is not None"),
+    "audit": ((dict, _NONE), "per part of a trigger rule's guarantee (monotone, ball, "
+                             "min_interval): {checked, violations, first_violation, worst, "
+                             "vehicle} (optform.sim._vcheck); None for other models"),
+    "horizon_reached": ((float,), "time the run reached (s): the horizon, or t* of an "
+                                  "accumulation"),
     "margin_check": ((str, _NONE), "what the stability-margin check before the run found "
                                    "('ok: ...', 'warned: ...'), or why it was skipped or not "
                                    "made (optform.sim._guards.margin_check)"),
@@ -269,8 +278,10 @@ def _normalise_stats(stats: dict, horizon: float) -> dict:
     else:  # a count of 0 would claim a check that did not happen
         stats["lyapunov_increases"] = stats["lyapunov_first_increase"] = None
         stats["lyapunov_increased"] = None
+    stats["accumulation"] = stats.get("accumulation")
     stats["deadlock"] = stats.get("deadlock")
-    stats["zeno"] = stats["deadlock"] is not None
+    stats["zeno"] = stats["accumulation"] is not None or stats["deadlock"] is not None
+    stats["audit"] = stats.get("audit")
     reached = stats.get("horizon_reached")
     stats["horizon_reached"] = float(horizon if reached is None else reached)
     out = {k: stats.get(k) for k in STATS_SCHEMA}

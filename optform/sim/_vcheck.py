@@ -31,7 +31,8 @@ except ImportError:  # pragma: no cover
         return wrap(args[0]) if args and callable(args[0]) else wrap
 
 __all__ = ["RTOL", "NOISE", "QMatrix", "vdot_at", "is_increase", "LYAPUNOV_CHECK_LIMIT",
-           "lyapunov_audit"]
+           "lyapunov_audit", "PART_RTOL", "AUDIT_PARTS", "z_norm", "audit_note", "new_audit",
+           "audit_dict", "audit_monotone", "audit_ball", "audit_interval", "guarantee_audit"]
 
 #: relative size below which a positive V' is not counted (times K r_max V)
 RTOL = 1e-9
@@ -97,6 +98,104 @@ def vdot_at(t, qp, qi, qd, consensus, x_rec, t_rec, u, offsets, center, ff):
 def is_increase(vdot, v, noise, gain, rmax):
     """The test of the module docstring."""
     return vdot > RTOL * gain * rmax * max(v, 0.0) + NOISE * noise and not math.isnan(vdot)
+
+
+# ------------------------------------------------------------------ parts of a guarantee
+#: the parts of a rule's guarantee the event loops audit, in the rows of their audit array
+AUDIT_PARTS = ("monotone", "ball", "min_interval")
+#: relative excess of a ball radius or a minimum interval counted as a violation (the
+#: monotone part uses the scale-invariant test above)
+PART_RTOL = 1e-9
+
+
+@njit(cache=True, nogil=True)
+def z_norm(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center):
+    """``|z_i(t)|`` (Euclidean over axes, ``z = M e`` of the held records) at ``t``."""
+    d = x_rec.shape[1]
+    s = 0.0
+    for k in range(d):
+        z = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            z += data[p, k] * ((x_rec[j, k] + u[j, k] * (t - t_rec[j])) - (offsets[j, k] + center[k]))
+        s += z * z
+    return math.sqrt(s)
+
+
+def new_audit() -> np.ndarray:
+    """The loops' audit array: one row per part of :data:`AUDIT_PARTS`, columns
+    ``(checked, violations, first violation time, worst excess, vehicle)``."""
+    aud = np.zeros((len(AUDIT_PARTS), 5))
+    aud[:, 2] = -1.0
+    aud[:, 3] = -np.inf
+    aud[:, 4] = -1.0
+    return aud
+
+
+@njit(cache=True, nogil=True)
+def audit_note(aud, part, t, excess, violated, vehicle):
+    """Count one check of ``part`` at ``t`` (its relative ``excess``; ``violated``)."""
+    aud[part, 0] += 1.0
+    if excess > aud[part, 3]:
+        aud[part, 3] = excess
+    if violated:
+        aud[part, 1] += 1.0
+        if aud[part, 2] < 0.0:
+            aud[part, 2] = t
+            aud[part, 4] = vehicle
+
+
+@njit(cache=True, nogil=True)
+def audit_monotone(aud, t, vd, vv, noise, K, rmax, slack_act, mono_w, v_start, w_int):
+    """The monotone part at one check of ``V'`` (row 0 of ``aud``): ``V' <= K slack_act``
+    with :func:`is_increase`'s test, or (``mono_w``) ``V <= V(0) + w_int``
+    (``w_int = K int sum_active slack``)."""
+    if mono_w:
+        if v_start < 0.0:
+            return
+        ex = (vv - v_start - w_int) / max(v_start, 1e-300)
+        audit_note(aud, 0, t, ex, ex > PART_RTOL, -1)
+    else:  # the excess of is_increase's test, relative to K r_max V
+        vs = vd - K * slack_act
+        audit_note(aud, 0, t, (vs - NOISE * noise) / (K * rmax * max(vv, 1e-300)),
+                   is_increase(vs, vv, noise, K, rmax), -1)
+
+
+@njit(cache=True, nogil=True)
+def audit_ball(aud, v, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, rad):
+    """The ball part for idle vehicle ``v`` at ``t`` (row 1)."""
+    if math.isinf(rad):
+        return
+    zn = z_norm(v, t, indptr, indices, data, x_rec, t_rec, u, offsets, center)
+    ex = zn / rad - 1.0 if rad > 0.0 else (math.inf if zn > 0.0 else 0.0)
+    audit_note(aud, 1, t, ex, ex > PART_RTOL, v)
+
+
+@njit(cache=True, nogil=True)
+def audit_interval(aud, v, t, interval, h, travel, speed):
+    """The minimum-interval part for ``v``'s own trigger at ``t`` (row 2)."""
+    bound = h
+    if travel > 0.0 and speed > 0.0 and travel / speed > bound:
+        bound = travel / speed
+    if bound <= 0.0:
+        return
+    ex = 1.0 - interval / bound
+    audit_note(aud, 2, t, ex, ex > PART_RTOL, v)
+
+
+
+def audit_dict(aud: np.ndarray, kinds) -> dict:
+    """``stats["audit"]`` for the parts ``kinds`` of a guarantee from an audit array."""
+    out = {}
+    for k, kind in enumerate(AUDIT_PARTS):
+        if kind not in kinds:
+            continue
+        checked, bad, first, worst, veh = aud[k]
+        out[kind] = {"checked": int(checked), "violations": int(bad),
+                     "first_violation": float(first) if bad else None,
+                     "worst": float(worst) if checked and np.isfinite(worst) else None,
+                     "vehicle": int(veh) if bad and veh >= 0 and kind != "monotone" else None}
+    return out
 
 
 def lyapunov_audit(scenario, result, matrices=None) -> dict:

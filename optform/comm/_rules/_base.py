@@ -50,8 +50,11 @@ from .._models import SampledModel, Schedule
 from ._clamp import CLAMP_BREAK, CLAMP_MAX, CLAMP_MIN, CLAMP_NONE, Clamp
 from ._kernels import DEADBAND_HYSTERESIS, schedule_many
 
-__all__ = ["TriggerRule", "Guarantee", "Condition", "LoopData", "RuleData",
-           "QuadraticCondition", "DEADBAND_HYSTERESIS"]
+__all__ = ["TriggerRule", "Guarantee", "GuaranteePart", "PART_KINDS", "Condition", "LoopData",
+           "RuleData", "QuadraticCondition", "DEADBAND_HYSTERESIS"]
+
+#: the kinds of part a guarantee may have, in the order the audits report them
+PART_KINDS = ("monotone", "ball", "min_interval")
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,45 @@ class Condition:
 
 
 @dataclass(frozen=True)
+class GuaranteePart:
+    """One claim of a rule's guarantee, audited on every run and certified on its own.
+
+    Attributes
+    ----------
+    kind : {"monotone", "ball", "min_interval"}
+        ``"monotone"``: the Lyapunov function (``V`` or ``W``) does not increase (with a
+        dead band: as stated, e.g. outside a ball); audited at every event with the
+        allowance :meth:`TriggerRule.monotone_slack`. ``"ball"``: while vehicle ``i`` is
+        idle, ``|z_i(t)| <= radius_i`` (:meth:`TriggerRule.ball_radius`).
+        ``"min_interval"``: every interval between two broadcasts of vehicle ``i`` that
+        the rule chose is at least the bound of :meth:`TriggerRule.minimum_interval` (and
+        :meth:`TriggerRule.minimum_travel`).
+    statement : str
+        The exact words of the claim.
+    proven : bool
+        Whether a proof backs this part (a part can be proven while another is not).
+    source : str
+    assumptions : tuple of str
+    """
+
+    kind: str
+    statement: str
+    proven: bool
+    source: str = ""
+    assumptions: tuple = ()
+
+    def __post_init__(self):
+        if self.kind not in PART_KINDS:
+            raise InvalidParameterError(
+                f"kind={describe(self.kind)} is invalid: expected one of {', '.join(PART_KINDS)}")
+        object.__setattr__(self, "assumptions", tuple(self.assumptions))
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "statement": self.statement, "proven": self.proven,
+                "source": self.source, "assumptions": list(self.assumptions)}
+
+
+@dataclass(frozen=True)
 class Guarantee:
     """What a rule claims, proven where ``proven`` is True.
 
@@ -99,6 +141,12 @@ class Guarantee:
     min_interval : str or None
         A proven minimum inter-event time, if any.
     proven : bool
+        Whether the monotone claim is proven.
+    parts : tuple of GuaranteePart
+        Every claim, one part each (:class:`GuaranteePart`). Left empty, they are
+        derived from the fields above (``claim`` the monotone part, ``ball`` and
+        ``min_interval`` their parts, each with ``proven``, ``source`` and
+        ``assumptions``).
     """
 
     claim: str
@@ -108,11 +156,39 @@ class Guarantee:
     ball: str | None = None
     min_interval: str | None = None
     proven: bool = False
+    parts: tuple = ()
+
+    def __post_init__(self):
+        parts = tuple(self.parts)
+        if not parts:
+            parts = tuple(GuaranteePart(kind, text, bool(self.proven), self.source,
+                                        tuple(self.assumptions))
+                          for kind, text in (("monotone", f"{self.claim} ({self.lyapunov})"),
+                                             ("ball", self.ball),
+                                             ("min_interval", self.min_interval)) if text)
+        kinds = [p.kind for p in parts]
+        for p in parts:
+            if not isinstance(p, GuaranteePart):
+                raise InvalidParameterError(
+                    f"parts holds {describe(p)}: expected optform.comm.GuaranteePart")
+        if len(set(kinds)) != len(kinds):
+            raise InvalidParameterError(f"parts={kinds}: expected each kind once")
+        object.__setattr__(self, "parts", tuple(sorted(parts, key=lambda p: PART_KINDS.index(p.kind))))
+
+    def part(self, kind: str) -> GuaranteePart | None:
+        """The part of ``kind`` (None if the rule does not claim it)."""
+        return next((p for p in self.parts if p.kind == kind), None)
+
+    @property
+    def kinds(self) -> tuple:
+        """The kinds of the parts, in :data:`PART_KINDS` order."""
+        return tuple(p.kind for p in self.parts)
 
     def to_dict(self) -> dict:
         return {"claim": self.claim, "lyapunov": self.lyapunov,
                 "assumptions": list(self.assumptions), "source": self.source,
-                "ball": self.ball, "min_interval": self.min_interval, "proven": self.proven}
+                "ball": self.ball, "min_interval": self.min_interval, "proven": self.proven,
+                "parts": [p.to_dict() for p in self.parts]}
 
 
 @dataclass(frozen=True, eq=False)
@@ -260,6 +336,10 @@ class TriggerRule(SampledModel):
     source = ""
     #: the kernel reads the current ``V(t)`` in ``gp[0]`` (written by the event loops)
     needs_lyapunov = False
+    #: the function of the monotone part: ``"V"`` (``V' <= K sum_active slack_i`` is
+    #: audited at every event) or ``"W"`` (a dynamic rule, ``W >= V`` and ``W(0) = V(0)``:
+    #: only ``V(t) <= V(0) + K int sum_active slack_i`` is audited)
+    monotone_function = "V"
 
     def __post_init__(self):
         object.__setattr__(self, "sigma", check_probability_open("sigma", self.sigma))
@@ -293,6 +373,53 @@ class TriggerRule(SampledModel):
         or None when it keeps none that is quadratic and homogeneous (no proof, a dynamic
         rule, or a dead band ``epsilon > 0``)."""
         return None
+
+    # ------------------------------------------------------------------ numbers of the parts
+    def ball_radius(self, loop: LoopData) -> np.ndarray:
+        """The ball part: the bound on ``|z_i(t)|`` (Euclidean over axes, true states) at
+        every instant while vehicle ``i`` is idle, ``(N,)``; ``inf`` where none is
+        claimed (the base: none)."""
+        return np.full(loop.n, np.inf)
+
+    def minimum_interval(self, loop: LoopData, v0: float) -> np.ndarray:
+        """The minimum-interval part: a proven lower bound (s) on the time between two
+        broadcasts of vehicle ``i`` whose time the rule chose, for every run with
+        ``V(0) <= v0``, ``(N,)``; 0 where none (the base: none)."""
+        return np.zeros(loop.n)
+
+    def minimum_travel(self, loop: LoopData) -> np.ndarray:
+        """With :meth:`minimum_interval`: an interval of vehicle ``i`` lasts at least
+        ``travel_i / s_i``, ``s_i`` the largest ``|u_i - x_f'|`` it held during the
+        interval (units of ``e``), ``(N,)``; 0 where none (the base: none)."""
+        return np.zeros(loop.n)
+
+    def monotone_slack(self, loop: LoopData) -> np.ndarray:
+        """The monotone part claims ``V' <= K sum_{i active} slack_i``, ``(N,)``; zeros
+        (the base): ``V' <= 0``."""
+        return np.zeros(loop.n)
+
+    def part_data(self, loop: LoopData, v0: float) -> dict:
+        """What the event loops audit, per part of :meth:`guarantee`: ``kinds`` (the
+        parts claimed), ``slack``, ``radius``, ``h_min``, ``travel`` (``(N,)`` each; no
+        bound where the part is not claimed) and ``monotone_w``."""
+        kinds = self.guarantee().kinds
+        n = loop.n
+
+        def arr(fn, *a):
+            return np.broadcast_to(np.asarray(fn(loop, *a), dtype=float).reshape(-1),
+                                   (n,)).copy()
+
+        radius = arr(self.ball_radius) if "ball" in kinds else np.full(n, np.inf)
+        if "min_interval" in kinds:
+            h_min = arr(self.minimum_interval, float(v0))
+            h_min = np.where(np.isfinite(h_min) & (h_min > 0), h_min, 0.0)
+            travel = arr(self.minimum_travel)
+        else:
+            h_min = travel = np.zeros(n)
+        slack = arr(self.monotone_slack) if "monotone" in kinds else np.zeros(n)
+        return {"kinds": kinds, "slack": slack, "radius": radius, "h_min": h_min,
+                "travel": np.where(np.isfinite(travel), travel, 0.0),
+                "monotone_w": self.monotone_function == "W"}
 
     # ------------------------------------------------------------------ shared
     def _common_conditions(self, loop: LoopData) -> list[Condition]:
@@ -381,6 +508,10 @@ class TriggerRule(SampledModel):
 def clamp_schedule(vehicles, t, xi, t_hat, lo, hi, next_break) -> Schedule:
     """Apply ``[tau_min, tau_max]`` (measured from each vehicle's last broadcast) and
     the next path break to the rule's times ``t + xi``."""
+    breach = None
+    if np.any(xi < 0):  # the kernel cannot honour its condition (optform.sim._accumulation)
+        breach = np.maximum(-xi, 0.0)
+        xi = np.maximum(xi, 0.0)
     times = t + xi
     v = vehicles
     lo_t = t_hat[v] + lo[v]
@@ -394,4 +525,4 @@ def clamp_schedule(vehicles, t, xi, t_hat, lo, hi, next_break) -> Schedule:
     brk = times > next_break
     clamp[brk] = CLAMP_BREAK
     times = np.where(brk, next_break, times)
-    return Schedule(v, times, clamp)
+    return Schedule(v, times, clamp, breach)
