@@ -22,7 +22,8 @@ tests keep their meaning when time is rescaled). A third cause is reported by th
 rules themselves: a kernel whose own condition cannot be honoured in float64 at the
 time it chose returns a negative number
 (:data:`optform.comm._rules._kernels.CONDITION_RTOL`); the loops then stop at the
-current event.
+current event, ``t*`` extrapolated from the vehicle's intervals when at least two of
+them shrank in a row (:func:`extrapolate`), else the current time.
 
 The run's ``stats["accumulation"]`` is ``{"time": t*, "vehicles": [...], "ratio": r,
 "events": k, "cause": ...}`` (``ratio`` None where no ratio was measured, ``events`` the
@@ -39,7 +40,8 @@ import numpy as np
 from ._vcheck import njit
 
 __all__ = ["ACC_RATIO", "ACC_MIN_SHRINKS", "ACC_RTOL", "RESOLUTION", "ACC_MAX_ZERO",
-           "CAUSES", "detector_params", "detector_state", "note_trigger", "accumulation_stats"]
+           "CAUSES", "detector_params", "detector_state", "note_trigger", "extrapolate",
+           "accumulation_stats", "deadlock_alias"]
 
 #: an interval counts as shrinking when it is at most this times the previous one
 ACC_RATIO = 0.9
@@ -103,6 +105,16 @@ def note_trigger(v, t, st, prm):
             r = st[v, 3]
             return 1, t + d * r / (1.0 - r)
     return 0, t
+
+
+@njit(cache=True, nogil=True)
+def extrapolate(v, t, st):
+    """``t*`` for vehicle ``v`` whose condition cannot be honoured at ``t`` (cause 3): the
+    limit of its geometric intervals when at least two shrank in a row, else ``t``."""
+    r = st[v, 3]
+    if st[v, 2] >= 2.0 and 0.0 < r < 1.0 and st[v, 0] == t:
+        return t + st[v, 1] * r / (1.0 - r)
+    return t
 
 
 def accumulation_stats(cause: int, t_star: float, vehicles, st: np.ndarray) -> dict:

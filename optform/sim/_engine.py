@@ -212,7 +212,13 @@ def _run_reference(scenario, state, model, progress, max_rows=None):
     event at which it is detected; a trigger rule's parts are audited as in the compiled
     loop (:mod:`optform.sim._kernel_triggered`)."""
     from ..comm import TriggerRule
-    from ._accumulation import accumulation_stats, deadlock_alias, detector_state, note_trigger
+    from ._accumulation import (
+        accumulation_stats,
+        deadlock_alias,
+        detector_state,
+        extrapolate,
+        note_trigger,
+    )
     from ._vcheck import (
         LYAPUNOV_CHECK_LIMIT,
         QMatrix,
@@ -259,6 +265,7 @@ def _run_reference(scenario, state, model, progress, max_rows=None):
                                                     if state.data.size else 1.0))
     det = detector_state(n)
     aud = new_audit()
+    rule_lo = rule.prepare(state)[1] if rule is not None else np.zeros(n)
     do_ball = parts is not None and bool(np.isfinite(parts["radius"]).any())
     do_mini = parts is not None and bool((parts["h_min"] > 0).any() or (parts["travel"] > 0).any())
     mono = {"slack": 0.0 if parts is None else float(parts["slack"][~state.idle].sum()),
@@ -354,11 +361,19 @@ def _run_reference(scenario, state, model, progress, max_rows=None):
                 heapq.heappush(heap, (float(tn), int(v), int(version[v])))
 
     def breached(sched, t):
-        """The rule reports that it cannot honour its condition from ``t`` on."""
+        """The rule reports that it cannot honour its condition from ``t`` on (where
+        tau_min holds the vehicle, or will, it breaks it by design: clamp_schedule has
+        scheduled it at once, i.e. at tau_min)."""
         if sched.breach is None or not np.any(sched.breach > 0):
             return False
-        stats["accumulation"] = accumulation_stats(3, float(t),
-                                                   sched.vehicles[sched.breach > 0], det)
+        bad = sched.breach > 0
+        vs = sched.vehicles
+        held = (rule_lo[vs] > 0) & ((state.t_hat[vs] == t) | (clamp_now[vs] == 1))
+        if not np.any(bad & ~held):
+            return False
+        who = sched.vehicles[bad & ~held]
+        t_star = max(extrapolate(int(w), float(t), det) for w in who)
+        stats["accumulation"] = accumulation_stats(3, t_star, who, det)
         return True
 
     everyone = np.arange(n, dtype=np.int64)

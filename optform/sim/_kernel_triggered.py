@@ -20,7 +20,7 @@ import warnings
 import numpy as np
 
 from ..comm._rules._kernels import njit
-from ._accumulation import note_trigger
+from ._accumulation import extrapolate, note_trigger
 from ._vcheck import audit_ball, audit_interval, audit_monotone, is_increase, vdot_at
 
 __all__ = ["run_triggered", "CACHED_LOOPS", "FLAG_UPLOAD", "FLAG_UPDATE", "FLAG_RESCHEDULE", "FLAG_BROADCAST",
@@ -540,9 +540,14 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
         # a negative time: the kernel cannot honour its condition in float64 from here
         for q in range(ns):
             if xi[q] < 0.0:
-                acc_veh[set_s[q]] = True
+                v = set_s[q]
+                if tmin[v] > 0.0 and (t_hat[v] == t or clamp_now[v] == 1):
+                    # tau_min holds it (or will): its condition is broken by design there
+                    xi[q] = 0.0
+                    continue
+                acc_veh[v] = True
                 acc_cause = 3
-                acc_time = t
+                acc_time = max(acc_time, extrapolate(v, t, det))
         if acc_cause > 0:
             break
         for q in range(ns):

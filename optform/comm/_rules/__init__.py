@@ -21,7 +21,16 @@ from __future__ import annotations
 from ..._registry import Registry, check_parameters
 from ..._validation import describe
 from ...errors import InvalidParameterError
-from ._base import Condition, Guarantee, LoopData, QuadraticCondition, RuleData, TriggerRule
+from ._base import (
+    PART_KINDS,
+    Condition,
+    Guarantee,
+    GuaranteePart,
+    LoopData,
+    QuadraticCondition,
+    RuleData,
+    TriggerRule,
+)
 from ._clamp import (
     CLAMP_BREAK,
     CLAMP_MAX,
@@ -38,7 +47,8 @@ from ._kernels import DEADBAND_HYSTERESIS
 from ._paper import CorrectedRule, PaperRule
 
 __all__ = [
-    "TriggerRule", "Guarantee", "Condition", "LoopData", "RuleData", "QuadraticCondition", "Clamp",
+    "TriggerRule", "Guarantee", "GuaranteePart", "PART_KINDS", "Condition", "LoopData",
+    "RuleData", "QuadraticCondition", "Clamp",
     "DFJ", "DynamicDFJ", "ZDrift", "HubPromise", "Relative", "PaperRule", "CorrectedRule",
     "TRIGGER_RULES", "trigger_rule", "self_triggered", "CLAMP_NONE", "CLAMP_MIN", "CLAMP_MAX",
     "CLAMP_BREAK", "TAU_MAX_FACTOR", "TAU_MIN_FRACTION", "DEADBAND_HYSTERESIS",

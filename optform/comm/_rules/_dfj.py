@@ -74,7 +74,17 @@ import numpy as np
 from ..._validation import check_positive, describe
 from ...errors import InvalidParameterError
 from ._base import Condition, Guarantee, LoopData, QuadraticCondition, RuleData, TriggerRule
-from ._kernels import cubic_first_crossing, error_at, first_crossing, njit, z_and_rate
+from ._kernels import (
+    NOISE_UNIT,
+    condition_breach,
+    crossing_tau,
+    cubic_first_crossing,
+    error_at,
+    first_crossing,
+    njit,
+    sq_noise,
+    z_rate_size,
+)
 
 __all__ = ["DFJ", "DynamicDFJ"]
 
@@ -96,52 +106,99 @@ def _check_a(a):
 
 
 @njit(cache=True, nogil=True)
-def _dfj_quadratic(i, t, indptr, indices, data, t_rec, x_rec, u, e_hat, offsets, center, ff, mu,
-                   band):
-    """``(A, B, C)`` of ``|eps_i(xi)|^2 - mu |z_i(xi)|^2 - band^2`` and the triples ``z``, ``z'``."""
-    z, dz = z_and_rate(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, ff)
+def _dfj_terms(i, t, indptr, indices, data, t_rec, x_rec, u, e_hat, offsets, center, ff):
+    """DFJ's terms per axis at ``t``: ``eps_i = xhat_i - x_i`` and its rate ``-v``
+    (``v = u_i - x_f'``), ``z_i``, ``z_i'``, and the magnitude sums bounding their
+    round-off (``me`` for ``eps_i``; ``s``, ``r`` of :func:`z_rate_size`)."""
+    z, dz, s, r = z_rate_size(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, ff)
     d = x_rec.shape[1]
-    a = 0.0
-    b = 0.0
-    c = 0.0
+    ev0 = ev1 = ev2 = 0.0
+    v0 = v1 = v2 = 0.0
+    m0 = m1 = m2 = 0.0
     for k in range(d):
         ev = e_hat[i, k] - error_at(i, k, t, x_rec, t_rec, u, offsets, center)
         v = u[i, k] - ff[k]
-        a += v * v - mu * dz[k] * dz[k]
-        b += -2.0 * ev * v - 2.0 * mu * z[k] * dz[k]
-        c += ev * ev - mu * z[k] * z[k]
-    return a, b, c - band * band, z, dz
+        me = (abs(e_hat[i, k]) + abs(x_rec[i, k]) + abs(u[i, k] * (t - t_rec[i]))
+              + abs(offsets[i, k] + center[k]))
+        if k == 0:
+            ev0, v0, m0 = ev, v, me
+        elif k == 1:
+            ev1, v1, m1 = ev, v, me
+        else:
+            ev2, v2, m2 = ev, v, me
+    return (ev0, ev1, ev2), (v0, v1, v2), (m0, m1, m2), z, dz, s, r
+
+
+@njit(cache=True, nogil=True)
+def _dfj_coefficients(ev, v, z, dz, mu, band):
+    """``(A, B, C)`` of ``|eps_i(xi)|^2 - mu |z_i(xi)|^2 - band^2``."""
+    a = b = c = 0.0
+    for k in range(3):
+        a += v[k] * v[k] - mu * dz[k] * dz[k]
+        b += -2.0 * ev[k] * v[k] - 2.0 * mu * z[k] * dz[k]
+        c += ev[k] * ev[k] - mu * z[k] * z[k]
+    return a, b, c - band * band
+
+
+@njit(cache=True, nogil=True)
+def _dfj_sides(tau, ev, v, me, z, dz, s, r, mu, band):
+    """``(P, N, dP, dN)`` of DFJ's condition ``|eps_i|^2 <= mu |z_i|^2 + band^2`` at
+    ``tau`` after ``t`` (first-order round-off bounds, :mod:`._kernels`)."""
+    e0 = ev[0] - v[0] * tau
+    e1 = ev[1] - v[1] * tau
+    e2 = ev[2] - v[2] * tau
+    y0 = z[0] + dz[0] * tau
+    y1 = z[1] + dz[1] * tau
+    y2 = z[2] + dz[2] * tau
+    p = e0 * e0 + e1 * e1 + e2 * e2
+    n = mu * (y0 * y0 + y1 * y1 + y2 * y2) + band * band
+    dp = NOISE_UNIT * sq_noise(e0, e1, e2, me[0] + abs(v[0]) * tau, me[1] + abs(v[1]) * tau,
+                               me[2] + abs(v[2]) * tau)
+    dn = NOISE_UNIT * mu * sq_noise(y0, y1, y2, s[0] + r[0] * tau, s[1] + r[1] * tau,
+                                    s[2] + r[2] * tau)
+    return p, n, dp, dn
 
 
 @njit(cache=True, nogil=True)
 def dfj_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zhat, idle,
                next_t, extra, offsets, center, ff, vp, gp):
-    """DFJ's condition, predicted from exact data (see the module docstring)."""
+    """DFJ's condition, predicted from exact data (see the module docstring), checked
+    at ``tau = 0`` and at its crossing (:mod:`._kernels`)."""
     if idle[i]:
         return math.inf  # idle (dead band): its correction changes only with broadcasts it hears
-    a, b, c, z, dz = _dfj_quadratic(i, t, indptr, indices, data, t_rec, x_rec, u, e_hat,
-                                    offsets, center, ff, vp[i, 1], vp[i, 0])
-    return first_crossing(a, b, c)
+    mu = vp[i, 1]
+    band = vp[i, 0]
+    ev, v, me, z, dz, s, r = _dfj_terms(i, t, indptr, indices, data, t_rec, x_rec, u, e_hat,
+                                        offsets, center, ff)
+    a, b, c = _dfj_coefficients(ev, v, z, dz, mu, band)
+    xi = first_crossing(a, b, c)
+    bad = 0.0
+    if t_hat[i] < t:  # a listener: tau = 0 ends its previous interval
+        p, n, dp, dn = _dfj_sides(0.0, ev, v, me, z, dz, s, r, mu, band)
+        bad = condition_breach(p, n, dp, dn)
+    tau = crossing_tau(t, xi)
+    if tau > 0.0:
+        p, n, dp, dn = _dfj_sides(tau, ev, v, me, z, dz, s, r, mu, band)
+        bad = max(bad, condition_breach(p, n, dp, dn))
+    return -bad if bad > 0.0 else xi
 
 
 @njit(cache=True, nogil=True)
 def dynamic_dfj_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zhat, idle,
                        next_t, extra, offsets, center, ff, vp, gp):
     """Dynamic DFJ: advance ``eta_i`` exactly along the previous prediction, then find
-    the first time ``eta_i + theta K s_i < 0`` (a cubic in ``xi``)."""
+    the first time ``eta_i + theta K s_i < 0`` (a cubic in ``xi``), checked at ``tau = 0``
+    and at its crossing as ``theta K w P <= eta + theta K w N``."""
     w = vp[i, 2]
     theta = vp[i, 3]
+    mu = vp[i, 1]
+    band = vp[i, 0]
     # extra[i] = (eta at t_eta, t_eta, A, B, C): slack s(tau) = -w (A tau^2 + B tau + C)
     dt = t - extra[i, 1]
     eta = extra[i, 0] - K * w * (((extra[i, 2] / 3.0) * dt + extra[i, 3] / 2.0) * dt
                                  + extra[i, 4]) * dt
     if eta < 0.0:
         eta = 0.0  # round-off; the trigger keeps eta >= 0
-    if idle[i]:
-        a = b = c = 0.0
-    else:
-        a, b, c, z, dz = _dfj_quadratic(i, t, indptr, indices, data, t_rec, x_rec, u, e_hat,
-                                        offsets, center, ff, vp[i, 1], vp[i, 0])
     extra[i, 0] = eta
     extra[i, 1] = t
     if idle[i]:
@@ -149,13 +206,29 @@ def dynamic_dfj_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e
         extra[i, 3] = 0.0
         extra[i, 4] = 0.0
         return math.inf
+    ev, v, me, z, dz, s, r = _dfj_terms(i, t, indptr, indices, data, t_rec, x_rec, u, e_hat,
+                                        offsets, center, ff)
+    a, b, c = _dfj_coefficients(ev, v, z, dz, mu, band)
     extra[i, 2] = a
     extra[i, 3] = b
     extra[i, 4] = c
     kw = K * w
     # f(xi) = -eta(xi) - theta K s(xi) > 0 triggers
-    return cubic_first_crossing(kw * a / 3.0, kw * (b / 2.0 + theta * a),
-                                kw * (c + theta * b), theta * kw * c - eta)
+    xi = cubic_first_crossing(kw * a / 3.0, kw * (b / 2.0 + theta * a),
+                              kw * (c + theta * b), theta * kw * c - eta)
+    tk = theta * kw
+    p, n, dp, dn = _dfj_sides(0.0, ev, v, me, z, dz, s, r, mu, band)
+    bad = 0.0
+    if t_hat[i] < t:  # a listener: tau = 0 ends its previous interval
+        bad = condition_breach(tk * p, eta + tk * n, tk * dp, tk * dn + NOISE_UNIT * eta)
+    tau = crossing_tau(t, xi)
+    if tau > 0.0:
+        p1, n1, dp1, dn1 = _dfj_sides(tau, ev, v, me, z, dz, s, r, mu, band)
+        eta1 = eta - kw * (((a / 3.0) * tau + b / 2.0) * tau + c) * tau
+        deta = NOISE_UNIT * (eta + kw * tau * (p + n + p1 + n1))
+        bad = max(bad, condition_breach(tk * p1, max(eta1, 0.0) + tk * n1, tk * dp1,
+                                        tk * dn1 + deta))
+    return -bad if bad > 0.0 else xi
 
 
 @dataclass(frozen=True)

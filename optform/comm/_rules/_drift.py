@@ -37,30 +37,74 @@ import numpy as np
 
 from ._base import Condition, Guarantee, LoopData, QuadraticCondition, RuleData, TriggerRule
 from ._clamp import Clamp
-from ._kernels import first_crossing, njit, wake_time, z_and_rate
+from ._kernels import (
+    DEADBAND_HYSTERESIS,
+    NOISE_UNIT,
+    condition_breach,
+    crossing_tau,
+    first_crossing,
+    njit,
+    sq_noise,
+    wake_time,
+    z_rate_size,
+)
 
 __all__ = ["ZDrift", "Relative"]
+
+
+@njit(cache=True, nogil=True)
+def _drift_sides(tau, zh, z, dz, s, r, mu, lim, idle):
+    """``(P, N, dP, dN)`` of ``|zhat_i - z_i|^2 <= mu |z_i|^2`` (active) or of
+    ``|z_i|^2 <= lim^2`` (idle) at ``tau`` (:mod:`._kernels`)."""
+    y0 = z[0] + dz[0] * tau
+    y1 = z[1] + dz[1] * tau
+    y2 = z[2] + dz[2] * tau
+    d0 = NOISE_UNIT * (s[0] + r[0] * tau)
+    d1 = NOISE_UNIT * (s[1] + r[1] * tau)
+    d2 = NOISE_UNIT * (s[2] + r[2] * tau)
+    zz = y0 * y0 + y1 * y1 + y2 * y2
+    dzz = sq_noise(y0, y1, y2, d0, d1, d2)
+    if idle:
+        return zz, lim * lim, dzz, 0.0
+    w0 = zh[0] - y0
+    w1 = zh[1] - y1
+    w2 = zh[2] - y2
+    return w0 * w0 + w1 * w1 + w2 * w2, mu * zz, sq_noise(w0, w1, w2, d0, d1, d2), mu * dzz
 
 
 @njit(cache=True, nogil=True)
 def drift_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zhat, idle,
                  next_t, extra, offsets, center, ff, vp, gp):
     """First time ``|zhat_i - z_i(t + xi)|^2 > mu |z_i(t + xi)|^2`` (``mu = sigma^2``),
-    ``z_i`` predicted linearly with the held velocities."""
-    z, dz = z_and_rate(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, ff)
-    if idle[i]:
-        return wake_time(z, dz, vp[i, 0])
+    ``z_i`` predicted linearly with the held velocities; checked at ``tau = 0`` and at the
+    crossing (:mod:`._kernels`)."""
+    z, dz, s, r = z_rate_size(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, ff)
     mu = vp[i, 1]
-    d = x_rec.shape[1]
-    a = 0.0
-    b = 0.0
-    c = 0.0
-    for k in range(d):
-        w = zhat[i, k] - z[k]
-        a += (1.0 - mu) * dz[k] * dz[k]
-        b += -2.0 * (w * dz[k] + mu * z[k] * dz[k])
-        c += w * w - mu * z[k] * z[k]
-    return first_crossing(a, b, c)
+    lim = DEADBAND_HYSTERESIS * vp[i, 0]
+    zh = (zhat[i, 0], zhat[i, 1] if zhat.shape[1] > 1 else 0.0,
+          zhat[i, 2] if zhat.shape[1] > 2 else 0.0)
+    if idle[i]:
+        xi = wake_time(z, dz, vp[i, 0])
+    else:
+        d = x_rec.shape[1]
+        a = 0.0
+        b = 0.0
+        c = 0.0
+        for k in range(d):
+            w = zhat[i, k] - z[k]
+            a += (1.0 - mu) * dz[k] * dz[k]
+            b += -2.0 * (w * dz[k] + mu * z[k] * dz[k])
+            c += w * w - mu * z[k] * z[k]
+        xi = first_crossing(a, b, c)
+    bad = 0.0
+    if t_hat[i] < t:  # not updated here: tau = 0 ends its previous interval
+        p, n, dp, dn = _drift_sides(0.0, zh, z, dz, s, r, mu, lim, idle[i])
+        bad = condition_breach(p, n, dp, dn)
+    tau = crossing_tau(t, xi)
+    if tau > 0.0:
+        p, n, dp, dn = _drift_sides(tau, zh, z, dz, s, r, mu, lim, idle[i])
+        bad = max(bad, condition_breach(p, n, dp, dn))
+    return -bad if bad > 0.0 else xi
 
 
 @dataclass(frozen=True)

@@ -86,7 +86,14 @@ from ._base import (
     RuleData,
     TriggerRule,
 )
-from ._kernels import njit, piecewise_linear_crossing, z_and_rate
+from ._kernels import (
+    NOISE_UNIT,
+    condition_breach,
+    crossing_tau,
+    njit,
+    piecewise_linear_crossing,
+    z_rate_size,
+)
 
 #: factor by which consecutive idle wake-ups of a vehicle are spaced out
 IDLE_BACKOFF = 2.0
@@ -120,7 +127,8 @@ def hub_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zh
     sigma = gp[1]
     big_z = math.sqrt(2.0 * gp[2] * max(gp[0], 0.0))
     d = x_rec.shape[1]
-    z, dz = z_and_rate(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, ff)
+    z, dz, zs, zr = z_rate_size(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center,
+                                ff)
     g0 = math.sqrt(dz[0] * dz[0] + dz[1] * dz[1] + dz[2] * dz[2])
     zh = 0.0
     off = 0.0
@@ -187,6 +195,14 @@ def hub_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zh
     if target <= 0.0:
         return 0.0
     xi = piecewise_linear_crossing(offset, g0, pos, dsl, nbk, target)
+    # the condition's check (optform.comm._rules._kernels): at the crossing the bound
+    # |z_i - zhat_i| <= G_i = target must exceed the round-off of z_i
+    tau = crossing_tau(t, xi)
+    if tau > 0.0:
+        bad = condition_breach(target, target, NOISE_UNIT * (zs[0] + zs[1] + zs[2] + (
+            zr[0] + zr[1] + zr[2]) * tau), 0.0)
+        if bad > 0.0:
+            return -bad
     if idle[i]:
         # consecutive idle wakes back off (extra[i, 0] counts them): an idle vehicle adds
         # nothing to V', so its wake time bears on the practical ball, not on the claim

@@ -15,6 +15,16 @@ loop calls it through :func:`schedule_many`, the compiled loop directly, so the
 rule's mathematics lives in exactly one place; the loops' bookkeeping differs.
 
 Axes: up to three, carried as scalar triples (no allocation in the hot path).
+
+The condition, checked at every call (the protocol of :mod:`optform.sim._accumulation`):
+a kernel that returns ``xi`` also evaluates its own condition directly at ``tau = 0`` and
+at ``tau = (t + xi) - t`` (its crossing on the float64 time grid), as ``P <= N`` with
+``P, N >= 0`` and first-order bounds ``dP, dN`` on their round-off (built from the
+magnitudes of every term, :data:`NOISE_UNIT`). When ``P + dP - max(N - dN, 0)`` exceeds
+``CONDITION_RTOL (P + N)`` (the condition is broken there, or float64 cannot decide it),
+it returns ``-breach < 0`` instead of ``xi`` (:func:`condition_breach`); the event loops
+then stop the run at the current event. A value computed as exactly zero carries no
+round-off (exact symmetric data stay decidable).
 """
 
 from __future__ import annotations
@@ -33,10 +43,17 @@ except ImportError:  # pragma: no cover - numba is a core dependency
         return wrap(args[0]) if args and callable(args[0]) else wrap
 
 __all__ = ["DEADBAND_HYSTERESIS", "schedule_many", "first_crossing", "cubic_first_crossing",
-           "z_and_rate", "error_at", "wake_time", "piecewise_linear_crossing"]
+           "z_and_rate", "z_rate_size", "error_at", "wake_time", "piecewise_linear_crossing",
+           "CONDITION_RTOL", "NOISE_UNIT", "condition_breach", "crossing_tau", "sq_noise"]
 
 #: an idle vehicle (dead band) wakes when ``|z_i|`` may exceed this times ``epsilon``
 DEADBAND_HYSTERESIS = 2.0
+#: a rule's condition ``P <= N`` counts as broken, or as undecidable in float64, when
+#: ``P + dP - max(N - dN, 0) > CONDITION_RTOL (P + N)`` at a point a kernel checks
+CONDITION_RTOL = 1e-3
+#: round-off of a sum, per unit of the sum of its terms' magnitudes (64 u: generous for
+#: the few operations of each term)
+NOISE_UNIT = 64.0 * 2.0 ** -53
 
 
 @njit(cache=True, nogil=True)
@@ -66,6 +83,69 @@ def z_and_rate(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, ff
             z2 += m * error_at(j, 2, t, x_rec, t_rec, u, offsets, center)
             r2 += m * (u[j, 2] - ff[2])
     return (z0, z1, z2), (r0, r1, r2)
+
+
+@njit(cache=True, nogil=True)
+def z_rate_size(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, ff):
+    """As :func:`z_and_rate`, plus the triple ``s`` of magnitude sums
+    ``s_k = sum_j |M_ij| (|x_jk| + |u_jk (t - t_j)| + |x_f,jk|)`` that bounds the
+    round-off of ``z_ik`` (times :data:`NOISE_UNIT`) and ``r`` of ``sum_j |M_ij| |u_jk - x_f'|``
+    (that of ``z_i'``)."""
+    d = x_rec.shape[1]
+    z0 = z1 = z2 = 0.0
+    q0 = q1 = q2 = 0.0
+    s0 = s1 = s2 = 0.0
+    r0 = r1 = r2 = 0.0
+    for p in range(indptr[i], indptr[i + 1]):
+        j = indices[p]
+        age = t - t_rec[j]
+        m = data[p, 0]
+        v = u[j, 0] - ff[0]
+        z0 += m * error_at(j, 0, t, x_rec, t_rec, u, offsets, center)
+        q0 += m * v
+        s0 += abs(m) * (abs(x_rec[j, 0]) + abs(u[j, 0] * age) + abs(offsets[j, 0] + center[0]))
+        r0 += abs(m * v)
+        if d > 1:
+            m = data[p, 1]
+            v = u[j, 1] - ff[1]
+            z1 += m * error_at(j, 1, t, x_rec, t_rec, u, offsets, center)
+            q1 += m * v
+            s1 += abs(m) * (abs(x_rec[j, 1]) + abs(u[j, 1] * age) + abs(offsets[j, 1] + center[1]))
+            r1 += abs(m * v)
+        if d > 2:
+            m = data[p, 2]
+            v = u[j, 2] - ff[2]
+            z2 += m * error_at(j, 2, t, x_rec, t_rec, u, offsets, center)
+            q2 += m * v
+            s2 += abs(m) * (abs(x_rec[j, 2]) + abs(u[j, 2] * age) + abs(offsets[j, 2] + center[2]))
+            r2 += abs(m * v)
+    return (z0, z1, z2), (q0, q1, q2), (s0, s1, s2), (r0, r1, r2)
+
+
+@njit(cache=True, nogil=True)
+def sq_noise(x0, x1, x2, d0, d1, d2):
+    """First-order round-off bound of ``x0^2 + x1^2 + x2^2`` from bounds ``d_k`` on ``x_k``."""
+    return 2.0 * (abs(x0) * d0 + abs(x1) * d1 + abs(x2) * d2)
+
+
+@njit(cache=True, nogil=True)
+def condition_breach(p, n, dp, dn):
+    """0.0 when the condition ``P <= N`` is honoured at a point (decided in float64), else
+    the relative breach ``(P + dP - max(N - dN, 0)) / (P + N) > CONDITION_RTOL``."""
+    scale = p + n
+    hi = p + dp - max(n - dn, 0.0)
+    if hi <= CONDITION_RTOL * scale or math.isnan(hi):
+        return 0.0
+    return hi / scale if scale > 0.0 else 1.0
+
+
+@njit(cache=True, nogil=True)
+def crossing_tau(t, xi):
+    """``tau`` of the time the loops will use for a crossing ``xi`` (``(t + xi) - t``, the
+    float64 time grid); ``-1`` for ``inf`` or ``nan`` (nothing to check)."""
+    if not (xi < math.inf):
+        return -1.0
+    return (t + xi) - t
 
 
 @njit(cache=True, nogil=True)

@@ -36,7 +36,17 @@ from ..._validation import check_positive, describe
 from ...errors import InvalidParameterError
 from ._base import Condition, Guarantee, LoopData, RuleData, TriggerRule
 from ._clamp import Clamp
-from ._kernels import error_at, first_crossing, njit, wake_time, z_and_rate
+from ._kernels import (
+    NOISE_UNIT,
+    condition_breach,
+    crossing_tau,
+    error_at,
+    first_crossing,
+    njit,
+    wake_time,
+    z_and_rate,
+    z_rate_size,
+)
 
 __all__ = ["PaperRule", "CorrectedRule"]
 
@@ -47,11 +57,15 @@ _SOURCE = "[P] 4.3 eq 43 (consensus) and 4.4 eq 49 (weighted formation law), as 
 def _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec, u, offsets, center, ff, on_x, d):
     """Sums over the neighbours ``j != i`` used by eqs 40-43 (triples): ``sum now_j``,
     ``sum rho_j``, ``sum (rho_j age_j - rec_j)``, ``sum |gamma_j|^2`` and, per axis,
-    ``sum 2 (v_j age_j)^2``."""
+    ``sum 2 (v_j age_j)^2``; then the magnitude sums bounding the round-off of the first
+    three (:mod:`._kernels`)."""
     s_now = [0.0, 0.0, 0.0]
     s_rho = [0.0, 0.0, 0.0]
     s_phi = [0.0, 0.0, 0.0]
     s_g = [0.0, 0.0, 0.0]
+    m_now = [0.0, 0.0, 0.0]
+    m_rho = [0.0, 0.0, 0.0]
+    m_phi = [0.0, 0.0, 0.0]
     g2 = 0.0
     for p in range(indptr[i], indptr[i + 1]):
         j = indices[p]
@@ -60,6 +74,7 @@ def _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec, u, offsets, center, 
         age = t - t_rec[j]
         for k in range(d):
             vel = u[j, k] - ff[k]
+            ref = 0.0 if on_x else abs(offsets[j, k] + center[k])
             if on_x:
                 now = x_rec[j, k] + u[j, k] * (t - t_rec[j])
                 rec = x_rec[j, k]
@@ -72,7 +87,56 @@ def _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec, u, offsets, center, 
             g = vel * age
             g2 += g * g
             s_g[k] += 2.0 * g * g
-    return s_now, s_rho, s_phi, g2, s_g
+            m_now[k] += abs(x_rec[j, k]) + abs(u[j, k] * (t - t_rec[j])) + ref
+            m_rho[k] += (abs(u[j, k]) + abs(ff[k])) / K
+            m_phi[k] += abs(vel / K * age) + abs(x_rec[j, k]) + ref
+    return s_now, s_rho, s_phi, g2, s_g, m_now, m_rho, m_phi
+
+
+@njit(cache=True, nogil=True)
+def _printed_terms(i, k, t, x_rec, t_rec, u, offsets, center, n_i, s_now, s_rho, s_phi, m_now,
+                   m_rho, m_phi, on_x):
+    """``rho_i, P_i, Phi_i`` of eqs 40-43 on axis ``k`` and bounds on their round-off."""
+    if on_x:
+        own = x_rec[i, k] + u[i, k] * (t - t_rec[i])
+        ref = 0.0
+        phi = s_phi[k] + n_i * x_rec[i, k]
+    else:
+        own = error_at(i, k, t, x_rec, t_rec, u, offsets, center)
+        ref = abs(offsets[i, k] + center[k])
+        phi = s_phi[k] + n_i * x_rec[i, k] - n_i * (offsets[i, k] + center[k])
+    rho_i = -(n_i * own - s_now[k])
+    pp = -n_i * rho_i + s_rho[k]
+    dr = NOISE_UNIT * (n_i * (abs(x_rec[i, k]) + abs(u[i, k] * (t - t_rec[i])) + ref) + m_now[k])
+    dpp = n_i * dr + NOISE_UNIT * m_rho[k]
+    dph = NOISE_UNIT * (m_phi[k] + n_i * abs(x_rec[i, k]) + n_i * ref)
+    return rho_i, pp, phi, dr, dpp, dph
+
+
+@njit(cache=True, nogil=True)
+def _printed_breach(i, t, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, s_rho, s_phi,
+                    m_now, m_rho, m_phi, gam, on_x):
+    """The check of :mod:`._kernels` for eqs 43/49, ``|rho xi|^2 + gamma <= sum_k beta_k
+    (P_k xi + Phi_k)^2``, at the crossing (the kernels run only for a vehicle that has just
+    surfaced: at ``tau = 0`` the condition is the rule's fresh decision)."""
+    d = x_rec.shape[1]
+    tau = crossing_tau(t, xi)
+    if not tau > 0.0:
+        return 0.0
+    p = gam
+    n = dn = dp = 0.0
+    for k in range(d):
+        rho_i, pp, phi, dr, dpp, dph = _printed_terms(i, k, t, x_rec, t_rec, u, offsets, center,
+                                                      n_i, s_now, s_rho, s_phi, m_now, m_rho,
+                                                      m_phi, on_x)
+        beta = vp[i, 3 + k] if on_x else vp[i, 3]
+        a = rho_i * tau
+        y = pp * tau + phi
+        p += a * a
+        n += beta * y * y
+        dp += 2.0 * abs(a) * dr * tau
+        dn += beta * 2.0 * abs(y) * (dpp * tau + dph)
+    return condition_breach(p, n, dp + NOISE_UNIT * gam, dn)
 
 
 @njit(cache=True, nogil=True)
@@ -86,8 +150,8 @@ def paper43_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat
     n_i = vp[i, 1]
     a = vp[i, 2]
     beta = vp[i, 3]
-    s_now, s_rho, s_phi, g2, s_g = _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec, u,
-                                                   offsets, center, ff, False, d)
+    s_now, s_rho, s_phi, g2, s_g, m_now, m_rho, m_phi = _neighbour_sums(
+        i, t, K, indptr, indices, t_rec, x_rec, u, offsets, center, ff, False, d)
     aa = 0.0
     bb = 0.0
     cc = 0.0
@@ -99,8 +163,12 @@ def paper43_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat
         aa += rho_i * rho_i - beta * pp * pp
         bb += -2.0 * beta * pp * phi
         cc += -beta * phi * phi
-    cc += gp[1] / (2.0 * n_i) / (2.0 * a) * g2
-    return first_crossing(aa, bb, cc)
+    gam = gp[1] / (2.0 * n_i) / (2.0 * a) * g2
+    cc += gam
+    xi = first_crossing(aa, bb, cc)
+    bad = _printed_breach(i, t, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, s_rho,
+                          s_phi, m_now, m_rho, m_phi, gam, False)
+    return -bad if bad > 0.0 else xi
 
 
 @njit(cache=True, nogil=True)
@@ -113,11 +181,12 @@ def paper49_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat
         return wake_time(z, dz, vp[i, 0])
     d = x_rec.shape[1]
     n_i = vp[i, 1]
-    s_now, s_rho, s_phi, g2, s_g = _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec, u,
-                                                   offsets, center, ff, True, d)
+    s_now, s_rho, s_phi, g2, s_g, m_now, m_rho, m_phi = _neighbour_sums(
+        i, t, K, indptr, indices, t_rec, x_rec, u, offsets, center, ff, True, d)
     aa = 0.0
     bb = 0.0
     cc = 0.0
+    gam = 0.0
     for k in range(d):
         own = x_rec[i, k] + u[i, k] * (t - t_rec[i])
         rho_i = -(n_i * own - s_now[k])
@@ -126,15 +195,21 @@ def paper49_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat
         beta = vp[i, 3 + k]
         aa += rho_i * rho_i - beta * pp * pp
         bb += -2.0 * beta * pp * phi
-        cc += -beta * phi * phi + gp[1] / vp[i, 6 + k] * s_g[k]
-    return first_crossing(aa, bb, cc)
+        g = gp[1] / vp[i, 6 + k] * s_g[k]
+        cc += -beta * phi * phi + g
+        gam += g
+    xi = first_crossing(aa, bb, cc)
+    bad = _printed_breach(i, t, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, s_rho,
+                          s_phi, m_now, m_rho, m_phi, gam, True)
+    return -bad if bad > 0.0 else xi
 
 
 @njit(cache=True, nogil=True)
 def corrected_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zhat, idle,
                      next_t, extra, offsets, center, ff, vp, gp):
-    """Eq 43 with the algebra fixed; ``vp[i] = (epsilon, n_i, a_i, beta_i)``."""
-    z, dz = z_and_rate(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, ff)
+    """Eq 43 with the algebra fixed; ``vp[i] = (epsilon, n_i, a_i, beta_i)``; checked at
+    ``tau = 0`` and at the crossing (:mod:`._kernels`)."""
+    z, dz, s, r = z_rate_size(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, ff)
     if idle[i]:
         return wake_time(z, dz, vp[i, 0])
     d = x_rec.shape[1]
@@ -152,13 +227,30 @@ def corrected_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_h
     aa = 0.0
     bb = 0.0
     cc = 0.0
+    vv = 0.0
     for k in range(d):
         v = u[i, k] - ff[k]
+        vv += v * v
         aa += v * v - beta * dz[k] * dz[k]
         bb += -2.0 * beta * zhat[i, k] * dz[k]
         cc += -beta * zhat[i, k] * zhat[i, k]
-    cc += gp[1] / (2.0 * n_i) * g2
-    return first_crossing(aa, bb, cc)
+    gam = gp[1] / (2.0 * n_i) * g2
+    cc += gam
+    xi = first_crossing(aa, bb, cc)
+    # at the crossing: |v xi|^2 + gamma <= beta |zhat + z' xi|^2 (zhat and v are stored,
+    # z' has round-off; run only at the vehicle's own surfacing)
+    bad = 0.0
+    tau = crossing_tau(t, xi)
+    if tau > 0.0:
+        n = 0.0
+        dn = 0.0
+        for k in range(d):
+            y = zhat[i, k] + dz[k] * tau
+            n += beta * y * y
+            dn += beta * 2.0 * abs(y) * NOISE_UNIT * r[k] * tau
+        p = vv * tau * tau + gam
+        bad = condition_breach(p, n, NOISE_UNIT * p, dn)
+    return -bad if bad > 0.0 else xi
 
 
 def _eq49_constants(state, nbrs, a, sigma):
