@@ -171,7 +171,14 @@ class TriggerCertificate(ResultRecord):
         the audit's ``audit_increases``, ``first_increase_time`` (s),
         ``first_increase_size`` (relative rise of V over its first rising stretch),
         ``max_ratio`` (``max V / V(0)``), ``surfacings``, ``search`` (evaluations, time,
-        seeds).
+        seeds); ``part`` (the refuted part), ``engine_violations`` and
+        ``audit_violations`` of that part (the loop's audit and
+        :func:`optform.sim.guarantee_audit` of the replayed file), ``first_violation_time``,
+        ``worst``; its cause: ``held_by_clamp`` (fraction of its events after t = 0 whose
+        interval tau_min lengthened) and ``cause`` ("clamp" when that is above
+        ``CLAMP_CAUSE_FRACTION``, else "condition"); with cause "clamp", ``without_clamp``:
+        the same start run with ``tau_min = 0`` (``outcome`` "violation", "accumulation" or
+        "holds", ``first_violation``, ``accumulation``, ``statement``).
     conditions : list of dict
         Every condition of the rule (:class:`~optform.comm.Condition` fields; ``holds``
         None is informational), plus "rule accepts parameters" when its constants refuse.
@@ -197,6 +204,15 @@ class TriggerCertificate(ResultRecord):
         ``label``.
     report : str or None
         Path of the JSON report written (with ``out``).
+    parts : dict
+        One entry per part of the rule's guarantee (``"monotone"``, ``"ball"``,
+        ``"min_interval"``, :class:`optform.comm.GuaranteePart`): ``verdict`` (CERTIFIED only
+        with a proof of that part and no run against it; REFUTED when a run breaks it,
+        confirmed by replaying that run's file), ``statement``, ``proven``, ``source``,
+        ``reasons``, ``runs``, ``runs_violating``, ``checks`` (the engine's audits of that
+        part over the Monte Carlo runs), ``counterexample`` (with REFUTED: ``path``,
+        ``first_violation_time``, ``worst``, ``held_by_clamp``, ``cause``,
+        ``without_clamp``). ``verdict`` is the weakest part's. Empty for a schedule.
 
     Non-finite numbers are floats in the attributes and the strings "nan", "inf", "-inf"
     in :meth:`to_dict` and the saved file.
@@ -215,6 +231,7 @@ class TriggerCertificate(ResultRecord):
     timings: dict = field(default_factory=dict)
     trace: dict | None = None
     report: str | None = None
+    parts: dict = field(default_factory=dict)
 
     ARRAYS = {"proof.lyapunov_matrix": ArraySpec("float64", ("A", "N", "N"), optional=True),
               **{f"trace.{k}": ArraySpec(d, ("T",) if k in ("t", "V") else ("E",),
@@ -228,7 +245,7 @@ class TriggerCertificate(ResultRecord):
         # plain data (numpy scalars and tuples gone), arrays read-only: a fresh and a
         # loaded certificate hold the same data
         for name in ("claim", "counterexample", "conditions", "lmi", "monte_carlo",
-                     "schedule_fact", "reasons", "parameters", "timings"):
+                     "schedule_fact", "reasons", "parameters", "timings", "parts"):
             object.__setattr__(self, name, _plain(getattr(self, name)))
         object.__setattr__(self, "proof", _proof_plain(self.proof))
         object.__setattr__(self, "trace", _trace_plain(self.trace))
@@ -262,7 +279,7 @@ class TriggerCertificate(ResultRecord):
                 "lmi": self.lmi, "monte_carlo": self.monte_carlo,
                 "schedule_fact": self.schedule_fact, "reasons": self.reasons,
                 "parameters": self.parameters, "timings": self.timings, "trace": self.trace,
-                "report": self.report}
+                "report": self.report, "parts": self.parts}
 
     @classmethod
     def _from_record(cls, record: dict, reader) -> TriggerCertificate:
@@ -275,6 +292,7 @@ class TriggerCertificate(ResultRecord):
             raise reader.error(f"data.verdict={verdict!r}: expected one of "
                                + ", ".join(VERDICTS))
         vals = {k: reader.field(record, k, t) for k, t in _CERT_FIELDS.items()}
+        vals["parts"] = reader.field(record, "parts", dict) if "parts" in record else {}
         report = reader.field(record, "report", (str, type(None)))
         failed = [c.get("name") for c in vals["conditions"]
                   if isinstance(c, dict) and c.get("holds") is False]
@@ -364,13 +382,26 @@ class TriggerCertificate(ResultRecord):
             rows.append(f"Monte Carlo (falsification): {mc['runs']} runs, V increased in "
                         f"{mc['runs_with_increase']}, Zeno in {mc['zeno']}, converged in "
                         f"{mc['converged']}, {_fmt(mc['time_s'])} s")
+        for kind, p in (self.parts or {}).items():
+            rows.append(f"part {kind:<12} {p.get('verdict'):<9} {p.get('statement')}")
         if self.counterexample:
             c = self.counterexample
-            rows.append(f"counterexample: {c.get('path') or '(not saved)'}: V rises from "
-                        f"t = {_fmt(c.get('first_increase_time'))} s by "
+            if c.get("part", "monotone") == "monotone":
+                what = (f"V rises from t = {_fmt(c.get('first_increase_time'))} s by "
                         f"{_fmt(c.get('first_increase_size'))} (relative); engine "
                         f"{c.get('lyapunov_increases')} increases, audit "
-                        f"{c.get('audit_increases')} (replay: optform run FILE)")
+                        f"{c.get('audit_increases')}")
+            else:
+                what = (f"its {c.get('part')} part fails from t = "
+                        f"{_fmt(c.get('first_violation_time'))} s (worst relative excess "
+                        f"{_fmt(c.get('worst'))}; engine {c.get('engine_violations')}, audit "
+                        f"{c.get('audit_violations')} violations)")
+            cause = c.get("cause")
+            if cause is not None:
+                what += (f"; cause: {cause} (tau_min held {100 * c.get('held_by_clamp', 0):.0f} % "
+                         "of its events)")
+            rows.append(f"counterexample: {c.get('path') or '(not saved)'}: {what} (replay: "
+                        "optform run FILE)")
         for r in self.reasons:
             rows.append(f"- {r}")
         return "\n".join(rows)
@@ -551,8 +582,11 @@ def _mc_row(sc, p_list, claim_kind):
 
     res = simulate(sc, progress=False)
     st = replay(sc, res)
-    violated = (st.increases > 0 if claim_kind == "V" else
-                st.max_ratio > 1.0 + 1e-9 if claim_kind == "W" else False)
+    audit = res.stats.get("audit") or {}
+    parts = {k: {"violations": int(v["violations"]), "first_violation": v["first_violation"],
+                 "worst": v["worst"], "checked": int(v["checked"]), "vehicle": v["vehicle"]}
+             for k, v in audit.items()}
+    violated = any(v["violations"] > 0 for v in parts.values())
     row = {"surfacings": int(res.stats["surfacings"]),
            "engine_increases": int(res.stats.get("lyapunov_increases", 0)),
            "increases": st.increases, "first_increase": st.first_increase,
@@ -560,7 +594,7 @@ def _mc_row(sc, p_list, claim_kind):
            "V_ratio": st.V_end / st.V0 if st.V0 > 0 else 0.0,
            "deadlock": res.stats.get("deadlock"), "min_interval": res.stats.get("min_interval"),
            "horizon_reached": res.stats.get("horizon_reached"), "violated": bool(violated),
-           "rates": {k: lyapunov_rate(res, p) for k, p in p_list.items()}}
+           "parts": parts, "rates": {k: lyapunov_rate(res, p) for k, p in p_list.items()}}
     return row
 
 
@@ -610,6 +644,11 @@ def _monte_carlo(probe, rule, trials, horizon, gen, p_list, claim_kind, executor
 
 def _mc_summary(rows, trials, seed, horizon, executor, elapsed, tol=1e-4):
     good = [r for r in rows if r and "error" not in r]
+    part_runs: dict = {}
+    for r in good:
+        for k, v in (r.get("parts") or {}).items():
+            part_runs.setdefault(k, 0)
+            part_runs[k] += v["violations"] > 0
     worst: dict = {}
     for r in good:
         for k, v in r["rates"].items():
@@ -620,6 +659,7 @@ def _mc_summary(rows, trials, seed, horizon, executor, elapsed, tol=1e-4):
             "runs_with_increase": sum(r["increases"] > 0 for r in good),
             "runs_above_V0": sum(r["max_ratio"] > 1.0 + 1e-9 for r in good),
             "zeno": sum(r["deadlock"] is not None for r in good),
+            "runs_violating_part": part_runs,
             "converged": sum(r["V_ratio"] <= tol for r in good),
             "worst_rate": worst, "min_interval": min(mins) if mins else None,
             "surfacings": int(sum(r["surfacings"] for r in good)), "time_s": elapsed,
@@ -651,8 +691,9 @@ def _trace(sc, res, source, q=None):
 
 # ====================================================================== rule certificate
 def _claim_kind(claim) -> str:
-    """What the exact replay can falsify: "V" (any increase), "W" (V above V(0):
-    W = V + sum eta >= V, W(0) = V(0)), or "" (a ball claim: not falsified here)."""
+    """What the adversarial search can falsify: "V" (any increase of V) or "W" (V above
+    V(0): W = V + sum eta >= V, W(0) = V(0)); "" where the monotone part allows V to rise
+    (a dead band's offset: the Monte Carlo audits it, the search does not)."""
     c = claim.claim
     if "outside the ball" in c:
         return ""
@@ -661,6 +702,13 @@ def _claim_kind(claim) -> str:
     if c.startswith("W non-increasing"):
         return "W"
     return ""
+
+
+#: verdicts from the strongest to the weakest (the overall verdict is the weakest part's)
+_STRENGTH = {"CERTIFIED": 2, "UNKNOWN": 1, "REFUTED": 0}
+#: a counterexample's cause is the clamp when more than this fraction of its events were
+#: held by tau_min
+CLAMP_CAUSE_FRACTION = 0.5
 
 
 def _statement(rule, claim) -> str:
@@ -746,9 +794,10 @@ def certify_trigger(topology, rule="dfj", *, law="displacement", pinning=0.0, fo
     t0 = time.perf_counter()
     conds = [c.to_dict() for c in rule.conditions(loop)]
     const_ok = True
+    # an empty interval [tau_min, tau_max] (tau_min above an "auto" tau_max) is bad input
+    tmin, tmax = rule.clamp.resolve(n, loop.diag, loop.gain)
     try:
         rule.constants(loop)
-        tmin, tmax = rule.clamp.resolve(n, loop.diag, loop.gain)
     except InvalidParameterError as exc:
         const_ok = False
         tmin = tmax = None
@@ -821,68 +870,34 @@ def certify_trigger(topology, rule="dfj", *, law="displacement", pinning=0.0, fo
                        "Lyapunov function there, the claim is not defined; no Monte Carlo")
     timings["monte_carlo"] = time.perf_counter() - t0
     # ---------------------------------------------------------------- verdict
-    proof = None
-    cex = None
-    trace = None
-    verdict = "UNKNOWN"
     t0 = time.perf_counter()
-    bad_runs = [k for k, r in enumerate(rows) if r and r.get("violated")]
-    if proof_ok:
-        if bad_runs:
-            k = bad_runs[0]
-            cex = _confirm(scen[k], out, label, f"# contradiction: {claim.claim} fails here")
-            reasons.append(
-                f"the proof is contradicted by the exact engine on Monte Carlo run {k} "
-                f"(V increases {cex['lyapunov_increases']} times): a bug, please report it "
-                "with the counterexample file")
-        else:
-            verdict = "CERTIFIED"
-            proof = _proof(rule, claim, conds, rule_cert, loop, mc)
-            reasons.append(f"proven ({claim.source}); every condition of the proof holds")
-            if mc.get("runs"):
-                reasons.append(f"Monte Carlo ({mc['runs']} runs) found no violation "
-                               "(falsification only)")
-            if mc.get("zeno") and claim.min_interval is None:
-                reasons.append(
-                    f"note: {mc['zeno']} of {mc['runs']} Monte Carlo runs stopped at an "
-                    "accumulation of events (Zeno): the claim holds up to that time but "
-                    "includes no minimum inter-event time; a dead band (epsilon > 0) gives "
-                    "one")
-    else:
-        if not claim.proven:
-            reasons.append(f"no proof of the claim for {rule.rule_name!r}: {claim.source}")
-        for c in failed:
-            reasons.append(f"condition {c['name']!r} fails: {c.get('detail') or c['source']}")
-        if not simulable:
-            reasons.append("not searched for a counterexample: "
-                           + ("the rule refuses these parameters (no run is possible)"
-                              if not const_ok else "the claim is undefined (M not symmetric)"))
-        elif not kind:
-            reasons.append(f"the claim {claim.claim!r} (a dead band's ball) is not refuted "
-                           "by V increases inside the ball; not searched")
-        elif bad_runs or search:
-            res = _search(probe, rule, rows, inits, bad_runs, horizon, gen, search_evals,
-                          search_time, loop, kind, label)
-            if res.found:
-                cex = _confirm(res.scenario, out, label,
-                               f"# counterexample to '{claim.claim}' of rule "
-                               f"{rule.rule_name!r}: V increases (optform certify)")
-                cex["search"] = res.to_dict()
-                if cex["confirmed"]:
-                    verdict = "REFUTED"
-                    reasons.insert(0, f"counterexample: V increases at t = "
-                                   f"{cex['first_increase_time']:.6g} s (exact engine: "
-                                   f"{cex['lyapunov_increases']} increases, audit: "
-                                   f"{cex['audit_increases']})")
-                else:
-                    reasons.append("the search found an increase that the replayed file did "
-                                   "not confirm")
-            else:
-                reasons.append(
-                    f"no counterexample in {res.evaluations} adversarial runs "
-                    f"({res.time_s:.2g} s) and {mc.get('runs', 0)} Monte Carlo runs; "
-                    f"largest V'/(K r_max V) = {res.history[-1] if res.history else float('nan'):.3g}")
+    ctx = {"probe": probe, "rule": rule, "rows": rows, "inits": inits, "scen": scen,
+           "horizon": horizon, "gen": gen, "evals": search_evals, "budget": search_time,
+           "loop": loop, "kind": kind, "label": label, "out": out, "search": search,
+           "simulable": simulable, "const_ok": const_ok, "failed": failed, "mc": mc,
+           "claim": claim}
+    parts = {p.kind: _part_verdict(p, ctx) for p in claim.parts}
+    verdict = min((pv["verdict"] for pv in parts.values()), key=_STRENGTH.get,
+                  default="UNKNOWN")
+    cex = None
+    for kind_p in ("monotone", "ball", "min_interval"):
+        pv = parts.get(kind_p)
+        if pv is not None and pv["verdict"] == "REFUTED":
+            cex = pv.pop("_cex")
+            break
+    if cex is None:  # a contradiction that did not confirm, or a part's search result
+        for pv in parts.values():
+            if pv.get("_cex") is not None:
+                cex = pv["_cex"]
+                break
+    for pv in parts.values():
+        pv.pop("_cex", None)
+    proof = None
+    if verdict == "CERTIFIED":
+        proof = _proof(rule, claim, conds, rule_cert, loop, mc)
+    reasons = _verdict_reasons(parts, verdict, claim, rule, failed, reasons, mc)
     timings["verdict"] = time.perf_counter() - t0
+    trace = None
     if cex is not None and cex.get("result") is not None:
         trace = _trace(cex["scenario"], cex["result"], "counterexample")
     elif rows and scen and rows[0] and "error" not in rows[0]:
@@ -904,8 +919,175 @@ def certify_trigger(topology, rule="dfj", *, law="displacement", pinning=0.0, fo
         lmi={"rule": None if rule_cert is None else rule_cert.to_dict(matrices=False),
              "schedule": None if sched_cert is None else sched_cert.to_dict(matrices=False)},
         monte_carlo=mc, schedule_fact=sf, reasons=reasons, parameters=params, timings=timings,
-        trace=trace)
+        trace=trace, parts=parts)
     return _write(cert, out, label)
+
+
+_PART_NAMES = {"monotone": "the monotone function", "ball": "the dead band's ball",
+               "min_interval": "the minimum interval"}
+
+
+def _part_verdict(part, ctx) -> dict:
+    """CERTIFIED / REFUTED / UNKNOWN for one part of a guarantee (see certify_trigger)."""
+    kind = part.kind
+    rows, scen, mc = ctx["rows"], ctx["scen"], ctx["mc"]
+    out = {"verdict": "UNKNOWN", "statement": part.statement, "proven": bool(part.proven),
+           "source": part.source, "reasons": [], "runs": int(mc.get("runs", 0)),
+           "runs_violating": 0, "counterexample": None, "_cex": None}
+    bad = [k for k, r in enumerate(rows)
+           if r and "error" not in r and (r.get("parts") or {}).get(kind, {}).get("violations")]
+    checked = sum((r.get("parts") or {}).get(kind, {}).get("checked", 0)
+                  for r in rows if r and "error" not in r)
+    out["runs_violating"] = len(bad)
+    out["checks"] = int(checked)
+    proven = bool(part.proven and not ctx["failed"] and ctx["const_ok"])
+    if bad:
+        k = bad[0]
+        r = rows[k]["parts"][kind]
+        cex = _confirm(scen[k], ctx["out"],
+                       ctx["label"] if kind == "monotone" else f"{ctx['label']}_{kind}",
+                       f"# counterexample to the {kind} part of rule "
+                       f"{ctx['rule'].rule_name!r}: {part.statement} (optform certify)",
+                       part=kind)
+        cex["monte_carlo_run"] = k
+        out["_cex"] = cex
+        if cex["confirmed"]:
+            _add_cause(cex, ctx, kind)
+            out["verdict"] = "REFUTED"
+            out["counterexample"] = {key: cex.get(key) for key in (
+                "path", "first_violation_time", "worst", "engine_violations",
+                "audit_violations", "held_by_clamp", "cause", "without_clamp",
+                "monte_carlo_run")}
+            out["reasons"].append(
+                f"fails in {len(bad)} of {mc.get('runs', 0)} Monte Carlo runs; run {k}, "
+                f"confirmed by replaying its file: first at t = {r['first_violation']:.6g} s, "
+                f"worst relative excess {r['worst']:.4g}"
+                + (" (its proof is contradicted: a bug in the proof or the engine, please "
+                   "report it with the counterexample file)" if proven else ""))
+        else:
+            out["reasons"].append(f"the engine saw it fail in Monte Carlo run {k}, but the "
+                                  "replayed file did not confirm it")
+        return out
+    if kind == "monotone" and not proven and ctx["simulable"] and ctx["kind"] and (
+            ctx["search"]):
+        res = _search(ctx["probe"], ctx["rule"], rows, ctx["inits"], [], ctx["horizon"],
+                      ctx["gen"], ctx["evals"], ctx["budget"], ctx["loop"], ctx["kind"],
+                      ctx["label"])
+        if res.found:
+            cex = _confirm(res.scenario, ctx["out"], ctx["label"],
+                           f"# counterexample to '{ctx['claim'].claim}' of rule "
+                           f"{ctx['rule'].rule_name!r}: V increases (optform certify)")
+            cex["search"] = res.to_dict()
+            out["_cex"] = cex
+            if cex["confirmed"]:
+                _add_cause(cex, ctx, kind)
+                out["verdict"] = "REFUTED"
+                out["counterexample"] = {key: cex.get(key) for key in (
+                    "path", "first_violation_time", "worst", "engine_violations",
+                    "audit_violations", "held_by_clamp", "cause", "without_clamp")}
+                out["reasons"].append(
+                    f"counterexample: V increases at t = {cex['first_increase_time']:.6g} s "
+                    f"(exact engine: {cex['lyapunov_increases']} increases, audit: "
+                    f"{cex['audit_increases']})")
+            else:
+                out["reasons"].append("the search found an increase that the replayed file "
+                                      "did not confirm")
+            return out
+        out["reasons"].append(
+            f"no counterexample in {res.evaluations} adversarial runs ({res.time_s:.2g} s) and "
+            f"{mc.get('runs', 0)} Monte Carlo runs; largest V'/(K r_max V) = "
+            f"{res.history[-1] if res.history else float('nan'):.3g}")
+    if proven:
+        out["verdict"] = "CERTIFIED"
+        out["reasons"].insert(0, f"proven ({part.source}); every condition of the proof holds")
+        if mc.get("runs"):
+            out["reasons"].append(f"audited in {mc['runs']} Monte Carlo runs ({checked} checks): "
+                                  "no violation (falsification only)")
+    elif not part.proven:
+        out["reasons"].insert(0, f"no proof of this part: {part.source}")
+    else:
+        out["reasons"].insert(0, "its proof needs conditions that fail here")
+    return out
+
+
+def _add_cause(cex, ctx, kind):
+    """REFUTED names its cause: the fraction of the counterexample's events held by the
+    clamp (tau_min), and, when the clamp held most of them, what the same start does
+    without it (``cex["without_clamp"]``)."""
+    res = cex.get("result")
+    ev = res.events
+    after = ev.time > 0
+    held = float(np.mean(ev.clamp[after] == 1)) if np.any(after) else 0.0
+    cex["held_by_clamp"] = held
+    cex["cause"] = "clamp" if held > CLAMP_CAUSE_FRACTION else "condition"
+    if cex["cause"] != "clamp":
+        return
+    import dataclasses
+
+    from ..sim import simulate
+
+    sc = cex["scenario"]
+    rule = sc.communication
+    free = dataclasses.replace(rule, clamp=dataclasses.replace(rule.clamp, tau_min=0.0))
+    back = sc.replace(communication=free, name=sc.name + "_without_clamp")
+    r2 = simulate(back, progress=False)
+    aud = (r2.stats.get("audit") or {}).get(kind) or {}
+    acc = r2.stats.get("accumulation")
+    first = aud.get("first_violation")
+    out = {"tau_min": 0.0, "part": kind, "violations": int(aud.get("violations") or 0),
+           "first_violation": first, "accumulation": acc,
+           "lyapunov_increases": r2.stats.get("lyapunov_increases"),
+           "horizon_reached": r2.stats.get("horizon_reached"),
+           "surfacings": int(r2.stats.get("surfacings") or 0)}
+    if first is not None:
+        out["outcome"] = "violation"
+        out["statement"] = (f"without tau_min the {kind} part fails too, first at t = "
+                            f"{first:.6g} s")
+    elif acc is not None:
+        out["outcome"] = "accumulation"
+        out["statement"] = (f"without tau_min the rule reaches an accumulation of events at "
+                            f"t* = {acc['time']:.6g} s ({acc['cause']}, vehicles "
+                            f"{acc['vehicles']}) with no violation of the {kind} part before it")
+    else:
+        out["outcome"] = "holds"
+        out["statement"] = (f"without tau_min the {kind} part holds on this start up to "
+                            f"t = {r2.stats.get('horizon_reached'):.6g} s")
+    cex["without_clamp"] = out
+
+
+def _verdict_reasons(parts, verdict, claim, rule, failed, reasons, mc):
+    """The certificate's reasons: the verdict's, then each part's, then what was tried."""
+    lines = []
+    refuted = [k for k, p in parts.items() if p["verdict"] == "REFUTED"]
+    for k in refuted:
+        cx = parts[k].get("counterexample") or {}
+        cause = cx.get("cause")
+        line = f"{_PART_NAMES.get(k, k)} is REFUTED: {parts[k]['reasons'][0]}"
+        if cause == "clamp":
+            line += (f"; the clamp tau_min held {100 * cx['held_by_clamp']:.0f} % of its events, "
+                     "so what is refuted is the condition together with the clamp")
+            wc = cx.get("without_clamp")
+            if wc:
+                line += f"; {wc['statement']}"
+        elif cause == "condition":
+            line += (f"; the clamp held {100 * cx['held_by_clamp']:.0f} % of its events: what is "
+                     "refuted is the rule itself, not its clamp")
+        lines.append(line)
+    for k, p in parts.items():
+        if k in refuted:
+            continue
+        lines.append(f"{_PART_NAMES.get(k, k)}: {p['verdict']} ({'; '.join(p['reasons'])})")
+    if not claim.proven and not refuted:
+        lines.append(f"no proof of the claim for {rule.rule_name!r}: {claim.source}")
+    for c in failed:
+        lines.append(f"condition {c['name']!r} fails: {c.get('detail') or c['source']}")
+    if verdict != "CERTIFIED" and not refuted:
+        lines.append("overall UNKNOWN: the weakest part's verdict")
+    if mc.get("zeno") and "min_interval" not in parts:
+        lines.append(f"note: {mc['zeno']} of {mc['runs']} Monte Carlo runs stopped at an "
+                     "accumulation of events (Zeno): the claim holds up to that time but "
+                     "includes no minimum inter-event time; a dead band (epsilon > 0) gives one")
+    return lines + list(reasons)
 
 
 def _async(loop, tmax, sampling):
@@ -983,12 +1165,12 @@ def _search(probe, rule, rows, inits, bad_runs, horizon, gen, evals, budget, loo
                         time_budget=budget, refine=4 if bad_runs else 8)
 
 
-def _confirm(sc, out, label, header):
+def _confirm(sc, out, label, header, part="monotone"):
     from ._counterexample import confirm
 
     path = None if out is None else Path(out) / f"{label}_counterexample.toml"
     sc = sc.replace(name=f"{label}_counterexample", samples=401)
-    return confirm(sc, path, header)
+    return confirm(sc, path, header, part=part)
 
 
 def _write(cert, out, label):
@@ -1015,7 +1197,15 @@ def certify_schedule(topology, tau_max, *, kind: str = "individual", tau_min: fl
     ``alpha``. CERTIFIED from the verified LMI (:func:`asynchronous_lmi`,
     :func:`synchronous_lmi`); REFUTED from a schedule in the box whose exact monodromy
     (:func:`optform.analysis.periods_stability`) has spectral radius >= 1, replayed
-    with the exact engine; UNKNOWN otherwise (with the solver's status).
+    with the exact engine; UNKNOWN otherwise (with the solver's status). ``tau_min``
+    (s, one value or one per vehicle, default 0) is the shortest interval of the box,
+    reported as the certificate's minimum interval.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``tau_min`` negative or not a number, or above ``tau_max`` (an empty interval; the
+        period with ``kind="periodic"``), naming the values.
 
     Examples
     --------
@@ -1038,6 +1228,7 @@ def certify_schedule(topology, tau_max, *, kind: str = "individual", tau_min: fl
     tmax = _check_box("tau_max", tau_max, n)  # 1 or N values > 0, inf allowed
     if kind == "periodic" and np.ptp(tmax) > 0:
         raise InvalidParameterError("tau_max must be one value with kind='periodic'")
+    tmin = _check_interval(tau_min, tmax, kind)
     label = f"certify_{probe.topology.name}_{kind}"
     reasons: list = []
     timings: dict = {}
@@ -1137,7 +1328,7 @@ def certify_schedule(topology, tau_max, *, kind: str = "individual", tau_min: fl
         proof = {"method": ["lmi"], "conditions": [], "lmi": cert.to_dict(matrices=False),
                  "decay_rate": cert.decay_rate,
                  "lyapunov_matrix": [np.asarray(m).tolist() for m in cert.lyapunov],
-                 "lyapunov": "V_P = e^T P e", "min_interval": {"value": float(tau_min),
+                 "lyapunov": "V_P = e^T P e", "min_interval": {"value": float(tmin.min()),
                                                              "formula": "tau_min",
                                                              "source": "the schedule"},
                  "source": cert.formulation}
@@ -1147,7 +1338,7 @@ def certify_schedule(topology, tau_max, *, kind: str = "individual", tau_min: fl
         cex = {k: v for k, v in cex.items() if k not in ("result", "scenario")}
     timings["total"] = time.perf_counter() - t_start
     params = {"topology": probe.topology.name, "n": n, "kind": kind, "tau_max": tmax,
-              "tau_min": tau_min, "law": probe.law.name, "pinning": probe.pinning,
+              "tau_min": tmin, "law": probe.law.name, "pinning": probe.pinning,
               "gain": loop.gain, "sampling": sampling, "trials": int(trials), "seed": seed}
     out_cert = TriggerCertificate(
         verdict=verdict, claim=claim, proof=proof, counterexample=cex, conditions=[],
@@ -1155,6 +1346,32 @@ def certify_schedule(topology, tau_max, *, kind: str = "individual", tau_min: fl
         monte_carlo=mc, schedule_fact=sf, reasons=reasons, parameters=params, timings=timings,
         trace=trace)
     return _write(out_cert, out, label)
+
+
+def _check_interval(tau_min, tmax, kind) -> np.ndarray:
+    """``tau_min`` per vehicle (``(N,)``), refused when it is not a number >= 0 or when an
+    interval ``[tau_min_i, tau_max_i]`` is empty."""
+    from .._validation import check_nonnegative
+
+    n = tmax.size
+    if np.ndim(tau_min) == 0:
+        tmin = np.full(n, check_nonnegative("tau_min", tau_min))
+    else:
+        arr = np.asarray(tau_min, dtype=object).ravel()
+        if arr.size not in (1, n):
+            raise InvalidParameterError(
+                f"tau_min has {arr.size} values: expected one value or one per vehicle ({n})")
+        tmin = np.array([check_nonnegative(f"tau_min[{k}]", v) for k, v in enumerate(arr)],
+                        dtype=float)
+        tmin = np.broadcast_to(tmin, (n,)).copy()
+    bad = np.flatnonzero(tmin > tmax)
+    if bad.size:
+        k = int(bad[0])
+        what = "the period tau_max" if kind == "periodic" else f"tau_max[{k}]"
+        raise InvalidParameterError(
+            f"tau_min={describe(tau_min)} is above {what} = {float(tmax[k]):.6g} s: the interval "
+            f"[tau_min, tau_max] of vehicle {k} is empty (expected 0 <= tau_min <= tau_max)")
+    return tmin
 
 
 def _exact_period(mats, gain) -> float:

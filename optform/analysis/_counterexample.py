@@ -401,29 +401,36 @@ def reload_scenario(text: str, path=None):
     return load_scenario(p)
 
 
-def confirm(scenario, path=None, header: str = "") -> dict:
+def confirm(scenario, path=None, header: str = "", part: str = "monotone") -> dict:
     """Write ``scenario`` as TOML (at ``path`` if given), read it back as a user would,
-    replay it with the exact engine and audit ``V``.
+    replay it with the exact engine and audit the ``part`` of its rule's guarantee.
 
     Returns
     -------
     dict
-        ``path`` (or None), ``toml`` (the text), ``confirmed`` (the engine's counter and
-        the independent audit both see an increase), ``lyapunov_increases`` (engine),
+        ``path`` (or None), ``toml`` (the text), ``confirmed`` (the engine's audit of the
+        part and the independent replay audit, :func:`optform.sim.guarantee_audit`, both
+        see it fail), ``part``, ``engine_violations``, ``audit_violations``,
+        ``first_violation_time``, ``worst``; for V: ``lyapunov_increases`` (engine),
         ``audit_increases`` (:func:`optform.sim.lyapunov_audit`), ``first_increase_time``
-        and ``first_increase_size`` (relative, :func:`replay`), ``max_ratio``,
+        and ``first_increase_size`` (relative, :func:`replay`), ``max_ratio``;
         ``surfacings``, ``engine``.
     """
-    from ..sim import lyapunov_audit, simulate
+    from ..sim import guarantee_audit, lyapunov_audit, simulate
 
     text = (header + "\n" if header else "") + scenario_to_toml(scenario.to_dict())
     back = reload_scenario(text, path)
     res = simulate(back, progress=False)
     audit = lyapunov_audit(back, res)
     st = replay(back, res)
-    ok = res.stats.get("lyapunov_increases", 0) > 0 and audit["increases"] > 0
+    eng = (res.stats.get("audit") or {}).get(part) or {}
+    rep = guarantee_audit(back, res).get(part) or {}
+    ok = (eng.get("violations") or 0) > 0 and (rep.get("violations") or 0) > 0
     return {"path": None if path is None else str(path), "toml": text, "confirmed": bool(ok),
-            "lyapunov_increases": int(res.stats.get("lyapunov_increases", 0)),
+            "part": part, "engine_violations": int(eng.get("violations") or 0),
+            "audit_violations": int(rep.get("violations") or 0),
+            "first_violation_time": eng.get("first_violation"), "worst": eng.get("worst"),
+            "lyapunov_increases": int(res.stats.get("lyapunov_increases") or 0),
             "audit_increases": int(audit["increases"]),
             "first_increase_time": st.first_increase,
             "first_increase_size": st.first_increase_size, "max_ratio": st.max_ratio,

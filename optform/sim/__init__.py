@@ -5,7 +5,7 @@ from ._precompile import loops_cached, precompile
 from ._result import STATS_SCHEMA, EventTable, Result
 from ._scenario import Scenario, load_scenario
 from ._state import EngineState
-from ._vcheck import lyapunov_audit
+from ._vcheck import guarantee_audit, lyapunov_audit
 
 __all__ = ["simulate", "Scenario", "load_scenario", "Result", "EventTable", "EngineState",
-           "lyapunov_audit", "STATS_SCHEMA", "precompile", "loops_cached"]
+           "lyapunov_audit", "guarantee_audit", "STATS_SCHEMA", "precompile", "loops_cached"]

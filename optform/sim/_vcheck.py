@@ -275,3 +275,142 @@ def lyapunov_audit(scenario, result, matrices=None) -> dict:
         v = check(end, left=True)
     out["V_end"] = v
     return out
+
+
+def guarantee_audit(scenario, result, rule=None) -> dict:
+    """Replay audit of every part of a trigger rule's guarantee, from the events table
+    alone (independent of the event loops' own audits, ``Result.stats["audit"]``).
+
+    The rows are replayed (each sets its vehicle's record and held velocity); a vehicle
+    is idle where the rule has a dead band and its held velocity equals the formation's
+    (no correction). At every event time, before and after its rows, and at the end of
+    the run:
+
+    * monotone: ``V' <= K sum_active slack_i`` with the test of :func:`is_increase`
+      (``V = 1/2 sum_axes e^T Q e``, ``Q`` the symmetric part of ``M``), or for a rule whose
+      function is ``W``: ``V <= V(0) + K int sum_active slack_i``;
+    * ball: ``|z_i| <= radius_i`` for every idle vehicle (``|z_i|`` is convex between
+      events, so the event times decide it);
+    * min_interval: every broadcast's interval since the vehicle's previous broadcast,
+      where the rule chose it (the row's clamp code 0 or 1), against
+      ``max(minimum_interval_i, minimum_travel_i / s_i)``; not checked (``checked`` 0 and
+      a note) for a rule whose neighbours upload with the triggering vehicle, whose forced
+      broadcasts the table does not tell from its own.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    result : Result
+        Of ``simulate(scenario)``.
+    rule : TriggerRule, optional
+        Default: the scenario's communication model.
+
+    Returns
+    -------
+    dict
+        Per part of the rule's guarantee, as ``stats["audit"]``: ``checked``,
+        ``violations``, ``first_violation``, ``worst``, ``vehicle``.
+    """
+    from ..comm import LoopData, TriggerRule
+    from ..errors import InvalidParameterError
+
+    sc = scenario.resolved()
+    rule = sc.communication if rule is None else rule
+    if not isinstance(rule, TriggerRule):
+        raise InvalidParameterError(
+            f"rule={type(rule).__name__} is invalid: expected a trigger rule (the scenario's "
+            "communication model is not one)")
+    mats = [sp.csr_array(m) for m in sc.law.matrices(sc.topology, sc.formation.points,
+                                                      sc.pinning)]
+    loop = LoopData(tuple(mats), float(sc.gain))
+    q = QMatrix([0.5 * (m + m.T) for m in mats])
+    mq = QMatrix(mats)  # z = M e on its own pattern
+    n, dim = sc.initial.shape
+    x_rec = np.array(sc.initial, dtype=float)
+    t_rec = np.zeros(n)
+    u = np.zeros((n, dim))
+    offsets = np.ascontiguousarray(sc.formation.offsets, dtype=float)
+    path = sc.formation.path
+    center0 = np.asarray(path.center(0.0), dtype=float).reshape(dim)
+    _, v0, _ = vdot_at(0.0, q.indptr, q.indices, q.data, q.consensus, x_rec, t_rec, u, offsets,
+                       center0, np.zeros(dim))
+    parts = rule.part_data(loop, max(float(v0), 0.0) * (1.0 + 1e-9))
+    eps = np.asarray(rule.deadband(n), dtype=float)
+    k_gain = float(sc.gain)
+    aud = new_audit()
+    ev = result.events
+    end = float(result.stats.get("horizon_reached", sc.horizon))
+    times = np.unique(ev.time)
+    bounds = np.r_[np.searchsorted(ev.time, times), ev.time.size]
+    t_hat = np.zeros(n)
+    speed = np.zeros(n)
+    state = {"v0": -1.0, "int": 0.0, "t": 0.0}
+    mini = "min_interval" in parts["kinds"] and not rule.neighbours_upload
+    h_min, travel = parts["h_min"], parts["travel"]
+
+    def frame(t, left=False):
+        center = np.asarray(path.center(t), dtype=float).reshape(dim)
+        tv = np.nextafter(t, -np.inf) if left and t > 0 else t
+        return center, np.asarray(path.velocity(tv), dtype=float).reshape(dim)
+
+    def idle_mask(ff):
+        return (eps > 0) & np.all(u == ff[None, :], axis=1)
+
+    def check(t, left=False, first=False):
+        center, ff = frame(t, left)
+        idle = idle_mask(ff)
+        slack = float(parts["slack"][~idle].sum())
+        if "monotone" in parts["kinds"]:
+            vd, v, noise = vdot_at(float(t), q.indptr, q.indices, q.data, q.consensus, x_rec,
+                                   t_rec, u, offsets, center, ff)
+            if first:
+                state["v0"] = float(v)
+            audit_monotone(aud, float(t), vd, v, noise, k_gain, q.rmax, slack,
+                           parts["monotone_w"], state["v0"],
+                           state["int"] + k_gain * slack * (t - state["t"]))
+        if "ball" in parts["kinds"]:
+            for i in np.flatnonzero(idle):
+                audit_ball(aud, int(i), float(t), mq.indptr, mq.indices, mq.data, x_rec, t_rec,
+                           u, offsets, center, float(parts["radius"][i]))
+        return slack
+
+    last = None
+    slack = 0.0
+    for g, t in enumerate(times):
+        if t > end:
+            break
+        rows = np.arange(bounds[g], bounds[g + 1])
+        if g > 0:
+            state["int"] += k_gain * slack * (t - state["t"])
+            state["t"] = float(t)
+            check(t, left=True)
+            if mini:
+                for r in rows:
+                    i = int(ev.vehicle[r])
+                    if ev.role[r] == 0 and ev.clamp[r] <= 1:
+                        audit_interval(aud, i, float(t), float(t - t_hat[i]), float(h_min[i]),
+                                       float(travel[i]), float(speed[i]))
+        vs = ev.vehicle[rows]
+        x_rec[vs] = ev.position[rows]
+        t_rec[vs] = t
+        u[vs] = ev.velocity[rows]
+        _, ff = frame(t)
+        for r in rows:
+            i = int(ev.vehicle[r])
+            spd = float(np.sqrt(np.sum((u[i] - ff) ** 2)))
+            if ev.role[r] == 0:
+                t_hat[i] = t
+                speed[i] = spd
+            else:
+                speed[i] = max(speed[i], spd)
+        slack = check(t, first=(g == 0))
+        last = float(t)
+    if last is not None and end > last:
+        state["int"] += k_gain * slack * (end - state["t"])
+        state["t"] = end
+        check(end, left=True)
+    out = audit_dict(aud, parts["kinds"])
+    if "min_interval" in out and not mini:
+        out["min_interval"]["note"] = ("not checked from the events table: the rule's "
+                                       "neighbours upload with the triggering vehicle")
+    return out

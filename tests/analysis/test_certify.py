@@ -104,7 +104,27 @@ def test_hub_rule_is_certified_under_its_conditions():
     assert cert.verdict == "CERTIFIED"
     assert {"tau_min = 0", "M symmetric"} <= set(cert.claim["assumptions"])
     assert cert.proof["decay_rate"] <= cert.monte_carlo["worst_rate"]["rule"]
-    # with a dead band the rule proves a minimum interval, reported as certified
+    assert cert.parts["monotone"]["verdict"] == "CERTIFIED" and list(cert.parts) == ["monotone"]
+
+
+def test_hub_rule_with_dead_band_answers_for_each_part():
+    """Each part of the guarantee gets its own verdict and the overall one is the weakest:
+    the dead band's ball of HubPromise fails in runs (its idle back-off, issue 20), so the
+    certificate is REFUTED by it with a confirmed counterexample, while its monotone part
+    stays CERTIFIED."""
+    cert = certify_trigger(named("ring", 5), rule=HubPromise(epsilon=0.01), **FAST)
+    assert set(cert.parts) == {"monotone", "ball", "min_interval"}
+    assert cert.parts["monotone"]["verdict"] == "CERTIFIED"
+    assert cert.parts["ball"]["verdict"] == "REFUTED"
+    assert cert.verdict == "REFUTED" and cert.counterexample["part"] == "ball"
+    assert cert.counterexample["confirmed"] and cert.counterexample["audit_violations"] > 0
+    assert cert.counterexample["cause"] == "condition"
+    assert any("ball is REFUTED" in r and "contradicted" in r for r in cert.reasons)
+
+
+@pytest.mark.xfail(strict=True, reason="issue 20: HubPromise's idle back-off breaks its "
+                   "dead band's ball (fixed on the promise branch; this test then passes)")
+def test_hub_rule_with_dead_band_is_certified_with_its_minimum_interval():
     cert = certify_trigger(named("ring", 5), rule=HubPromise(epsilon=0.01), **FAST)
     assert cert.verdict == "CERTIFIED"
     assert cert.proof["min_interval"]["value"] > 0
@@ -123,18 +143,20 @@ def test_directed_graph_is_unknown_with_the_reason_not_an_exception():
     assert any("not symmetric" in r for r in cert.reasons)
 
 
-def test_a_proof_contradicted_by_the_engine_is_not_certified(monkeypatch):
+def test_a_violation_the_replay_does_not_confirm_is_not_certified(monkeypatch):
     real = certmod._mc_row
 
     def lying(sc, p_list, kind):
         row = real(sc, p_list, kind)
-        row["violated"] = True
+        row["parts"]["monotone"]["violations"] = 1
+        row["parts"]["monotone"]["first_violation"] = 0.5
         return row
 
     monkeypatch.setattr(certmod, "_mc_row", lying)
     cert = certify_trigger(PATH4, rule="dfj", trials=1, horizon=5.0, lmi=False)
     assert cert.verdict == "UNKNOWN"
-    assert any("contradicted" in r for r in cert.reasons)
+    assert cert.parts["monotone"]["verdict"] == "UNKNOWN"
+    assert any("did not confirm" in r for r in cert.reasons)
 
 
 def test_schedule_lmi_failure_is_reported_with_the_solver_status(monkeypatch):

@@ -73,7 +73,15 @@ import numpy as np
 
 from ..._validation import check_positive, describe
 from ...errors import InvalidParameterError
-from ._base import Condition, Guarantee, LoopData, QuadraticCondition, RuleData, TriggerRule
+from ._base import (
+    Condition,
+    Guarantee,
+    GuaranteePart,
+    LoopData,
+    QuadraticCondition,
+    RuleData,
+    TriggerRule,
+)
 from ._kernels import (
     NOISE_UNIT,
     condition_breach,
@@ -316,19 +324,40 @@ class DFJ(TriggerRule):
         ball = None
         claim = "V non-increasing"
         miet = None
+        assumptions = ("M symmetric (undirected graph; consensus or displacement law)",
+                       "listening: neighbours update at every broadcast and every vehicle "
+                       "within two hops re-predicts",
+                       "tau_min = 0 (a vehicle never holds past its condition)",
+                       "stationary formation, or surfacing at every path break")
+        lyap = "V = 1/2 sum_axes e^T M e (1/2 x^T L x in consensus)"
+        mono = f"V non-increasing ({lyap})"
+        parts = []
         if self.epsilon > 0:
             claim = "V non-increasing outside the ball"
             ball = ("sum_i c_i |z_i|^2 <= sum_i w_i epsilon^2 (w_i = r_i / (2 a_i)); "
                     "a fleet that is all idle stops surfacing")
             miet = "epsilon / max |u_i - x_f'| (measurement error grows from 0 at the held speed)"
-        return Guarantee(
-            claim=claim, lyapunov="V = 1/2 sum_axes e^T M e (1/2 x^T L x in consensus)",
-            assumptions=("M symmetric (undirected graph; consensus or displacement law)",
-                         "listening: neighbours update at every broadcast and every vehicle "
-                         "within two hops re-predicts",
-                         "tau_min = 0 (a vehicle never holds past its condition)",
-                         "stationary formation, or surfacing at every path break"),
-            source=_SOURCE, ball=ball, min_interval=miet, proven=True)
+            mono = (f"V' <= -K sum_active (c_i |z_i|^2 - w_i epsilon_i^2) ({lyap}): V decreases "
+                    "outside the ball sum_active c_i |z_i|^2 <= sum_active w_i epsilon_i^2, and "
+                    "V' <= K sum_active w_i epsilon_i^2 everywhere (w_i = r_i / (2 a_i))")
+            parts.append(GuaranteePart(
+                "min_interval", "every interval of vehicle i is at least epsilon_i / s_i, s_i "
+                "the largest |u_i - x_f'| it held since its last broadcast (its measurement "
+                "error grows from 0 at the held speed and must exceed epsilon_i)", True,
+                _SOURCE + " (the dead band's offset: optform)", assumptions))
+        parts.insert(0, GuaranteePart("monotone", mono, True, _SOURCE, assumptions))
+        return Guarantee(claim=claim, lyapunov=lyap, assumptions=assumptions, source=_SOURCE,
+                         ball=ball, min_interval=miet, proven=True, parts=tuple(parts))
+
+    def monotone_slack(self, loop: LoopData) -> np.ndarray:
+        """``w_i epsilon_i^2`` (``w_i = r_i / (2 a_i)``): ``V' <= K sum_active w_i
+        epsilon_i^2`` with a dead band (zeros without)."""
+        a = self.young_constants(loop)
+        return loop.row_sum / (2.0 * a) * self._epsilon(loop.n) ** 2
+
+    def minimum_travel(self, loop: LoopData) -> np.ndarray:
+        """``epsilon_i``: an interval lasts at least ``epsilon_i / max |u_i - x_f'|``."""
+        return self._epsilon(loop.n)
 
     def quadratic_condition(self, loop: LoopData) -> QuadraticCondition | None:
         """DFJ's condition ``|eps_i|^2 <= mu_i |z_i|^2`` on the state-measurement error
@@ -393,10 +422,18 @@ class DynamicDFJ(DFJ):
         vp = np.column_stack([base.vp, w, np.full(loop.n, self.theta)])
         return RuleData(vp=vp, gp=base.gp, extra=5)
 
+    monotone_function = "W"
+
     def guarantee(self) -> Guarantee:
         g = super().guarantee()
+        lyap = "W = V + sum_i eta_i, V = 1/2 sum_axes e^T M e, eta_i >= 0"
+        source = _SOURCE_DYN + "; static part: " + _SOURCE
+        mono = (f"W non-increasing ({lyap}); W(0) = V(0), so V(t) <= V(0)" if not self.epsilon
+                else f"W' <= -K sum_active (c_i |z_i|^2 - w_i epsilon_i^2) ({lyap}), so "
+                "V(t) <= V(0) + K int_0^t sum_active w_i epsilon_i^2")
+        parts = (GuaranteePart("monotone", mono, True, source, g.assumptions),) + tuple(
+            p for p in g.parts if p.kind != "monotone")
         return Guarantee(
             claim="W non-increasing" if not self.epsilon else "W non-increasing outside the ball",
-            lyapunov="W = V + sum_i eta_i, V = 1/2 sum_axes e^T M e, eta_i >= 0",
-            assumptions=g.assumptions, source=_SOURCE_DYN + "; static part: " + _SOURCE,
-            ball=g.ball, min_interval=g.min_interval, proven=True)
+            lyapunov=lyap, assumptions=g.assumptions, source=source,
+            ball=g.ball, min_interval=g.min_interval, proven=True, parts=parts)

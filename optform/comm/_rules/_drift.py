@@ -159,6 +159,20 @@ class ZDrift(TriggerRule):
                           "sigma)" if self.epsilon else None),
             proven=True)
 
+    def ball_radius(self, loop: LoopData) -> np.ndarray:
+        """``2 epsilon_i`` (``DEADBAND_HYSTERESIS epsilon_i``; inf without a dead band): an
+        idle vehicle wakes, listening, before its exactly predicted ``|z_i|`` exceeds it."""
+        eps = self._epsilon(loop.n)
+        return np.where(eps > 0, DEADBAND_HYSTERESIS * eps, np.inf)
+
+    def minimum_interval(self, loop: LoopData, v0: float) -> np.ndarray:
+        """``sigma epsilon_i / ((1 + sigma) K r_i Z)``, ``Z = sqrt(2 r_max v0)`` (s)."""
+        eps = self._epsilon(loop.n)
+        z = np.sqrt(2.0 * float(loop.row_sum.max()) * max(float(v0), 0.0))
+        if z == 0:
+            return np.zeros(loop.n)
+        return self.sigma * eps / ((1.0 + self.sigma) * loop.gain * loop.row_sum * z)
+
 
 @dataclass(frozen=True)
 class Relative(ZDrift):

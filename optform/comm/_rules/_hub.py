@@ -259,6 +259,11 @@ class HubPromise(TriggerRule):
         return min(self.sigma, DEADBAND_HYSTERESIS - 1.0) * eps / (
             3.0 * loop.gain * loop.row_sum * z)
 
+    def ball_radius(self, loop: LoopData) -> np.ndarray:
+        """``2 epsilon_i`` (inf without a dead band): the ball its guarantee states."""
+        eps = self._epsilon(loop.n)
+        return np.where(eps > 0, DEADBAND_HYSTERESIS * eps, np.inf)
+
     def guarantee(self) -> Guarantee:
         return Guarantee(
             claim="V non-increasing", lyapunov="V = 1/2 sum_axes e^T M e",
