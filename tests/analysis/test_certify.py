@@ -13,7 +13,7 @@ import optform
 from optform.analysis import TriggerCertificate, certify_trigger, scenario_to_toml
 from optform.analysis import _certify as certmod
 from optform.analysis._counterexample import replay
-from optform.comm import DFJ, Clamp, HubPromise, Relative
+from optform.comm import DFJ, Clamp, HubPromise, PaperRule, Relative
 from optform.errors import InvalidParameterError, ResultFileError, UnknownNameError
 from optform.graphs import Topology, named
 from optform.sim import lyapunov_audit
@@ -290,3 +290,51 @@ def test_cli_exit_codes_and_help(tmp_path, capsys):
         assert word in text
     assert main(["certify", "--schedule", "periodic", *args]) == 2     # no --tau-max
     assert main(["certify", "--max-tau", *args]) == 2                  # no --schedule
+
+
+# ------------------------------------------------------------------ issue 21: causes, bad input
+def test_paper_rule_refutation_names_the_clamp_and_what_happens_without_it(tmp_path, capsys):
+    """``optform certify --rule paper --topology path --n 4``: V really rises in the
+    counterexample, but tau_min = "auto" held most of its events, so what is refuted is the
+    condition with its clamp; the same start without tau_min reaches an accumulation of
+    events first (t* near 0.2705 s) with no increase of V before it."""
+    from optform.cli import main
+
+    assert main(["certify", "--rule", "paper", "--topology", "path", "--n", "4", "--out",
+                 str(tmp_path)]) == 1
+    text = capsys.readouterr().out
+    assert "cause: clamp" in text and "without tau_min" in text
+    cert = TriggerCertificate.load(tmp_path / "certify_path4_paper.json")
+    cex = cert.counterexample
+    assert cert.verdict == "REFUTED" and cex["confirmed"] and cex["cause"] == "clamp"
+    assert cex["held_by_clamp"] > 0.9
+    wc = cex["without_clamp"]
+    assert wc["outcome"] == "accumulation" and wc["first_violation"] is None
+    assert wc["accumulation"]["time"] == pytest.approx(0.27054, abs=1e-4)
+    # replay the counterexample file: the engine's own counts agree
+    sc = optform.load_scenario(cex["path"])
+    res = optform.simulate(sc, progress=False)
+    held = np.mean(res.events.clamp[res.events.time > 0] == 1)
+    assert held == pytest.approx(cex["held_by_clamp"])
+    free = sc.replace(communication=PaperRule(clamp=Clamp(0.0, "auto")))
+    assert optform.simulate(free, progress=False).stats["accumulation"]["time"] == \
+        wc["accumulation"]["time"]
+    assert any("tau_min held" in r and "accumulation" in r for r in cert.reasons)
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(kind="individual", tau_min=0.5), r"tau_min=0.5 is above tau_max\[0\] = 0.1"),
+    (dict(kind="periodic", tau_min=0.2), r"tau_min=0.2 is above the period tau_max = 0.1"),
+    (dict(kind="individual", tau_min=-1.0), "tau_min=-1.0 is invalid"),
+    (dict(kind="individual", tau_min=[0.0, 0.0, 0.2, 0.0]), r"tau_max\[2\]"),
+])
+def test_certify_schedule_refuses_an_empty_interval(kw, match):
+    from optform.analysis import certify_schedule
+
+    with pytest.raises(InvalidParameterError, match=match):
+        certify_schedule(named("ring", 4), 0.1, trials=1, **kw)
+
+
+def test_certify_trigger_refuses_tau_min_above_its_auto_tau_max():
+    with pytest.raises(InvalidParameterError, match="tau_min=0.9 > tau_max=0.495"):
+        certify_trigger(named("ring", 4), rule="relative", tau_min=0.9, trials=1)

@@ -8,8 +8,9 @@ own prediction starts from). Between events every velocity is held, so each vehi
 condition is a polynomial in time on every inter-event interval; it is evaluated at
 both ends of every interval (before the updates at the later end) for every vehicle
 whose interval the clamp did not hold open (the row's clamp code 1 marks an interval
-``tau_min`` lengthened past the condition). A check fails when ``P > N + RTOL (P + N)``
-for the rule's condition ``P <= N``.
+``tau_min`` lengthened past the condition), up to (not at) an accumulation point ``t*``
+where the run stopped. A check fails when ``P > N + RTOL (P + N)`` for the rule's
+condition ``P <= N``.
 
 Conditions (``e = x - x_f``, ``z = M e`` with the true, extrapolated states, stationary
 formations):
@@ -127,6 +128,8 @@ def check_run(sc, rule, res):
 
     times = np.unique(ev.time)
     bounds = np.r_[np.searchsorted(ev.time, times), ev.time.size]
+    acc = res.stats.get("accumulation")
+    t_acc = acc["time"] if acc else np.inf  # the rule fails at t* itself: checked before it
     # the clamp code of each vehicle's next row: 1 if tau_min held that interval open
     # (unknown for the last interval of the run: held if the rule has a tau_min)
     next_clamp = np.zeros(ev.time.size, np.int8)
@@ -138,6 +141,8 @@ def check_run(sc, rule, res):
         last[i] = r
 
     def check_all(t):
+        if t >= t_acc:
+            return
         x = positions(t)
         zall = rp.z(x)
         for i in range(n):
