@@ -70,8 +70,8 @@ class Schedule:
         break (:mod:`optform.comm._rules._clamp`).
     breach : (k,) float array or None
         A trigger rule's report that float64 cannot honour its condition from now on
-        for that vehicle (> 0: the relative breach; 0: honoured); the engine then stops
-        the run (:mod:`optform.sim._accumulation`). None: nothing reported.
+        for that vehicle (1: reported, 0: honoured); the engine then stops the run
+        (:mod:`optform.sim._accumulation`). None: nothing reported.
     """
 
     vehicles: np.ndarray

@@ -19,7 +19,7 @@ import warnings
 
 import numpy as np
 
-from ..comm._rules._kernels import njit
+from ..comm._rules._kernels import njit, reported_time
 from ._accumulation import extrapolate, note_trigger
 from ._vcheck import audit_ball, audit_interval, audit_monotone, is_increase, vdot_at
 
@@ -543,7 +543,7 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
                 v = set_s[q]
                 if tmin[v] > 0.0 and (t_hat[v] == t or clamp_now[v] == 1):
                     # tau_min holds it (or will): its condition is broken by design there
-                    xi[q] = 0.0
+                    xi[q] = reported_time(xi[q])
                     continue
                 acc_veh[v] = True
                 acc_cause = 3

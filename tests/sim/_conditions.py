@@ -76,7 +76,6 @@ def check_run(sc, rule, res):
     pred = {}                    # per vehicle: coefficients of its own prediction
     lap = rp.m
     r_i = np.max([np.abs(m).sum(axis=1) for m in lap], axis=0)
-    deg = np.max([(np.abs(m) > 0).sum(axis=1) - (np.abs(np.diag(m)) > 0) for m in lap], axis=0)
     if name in ("dfj", "dynamic_dfj"):
         a = rule.young_constants(_loop(rp))
         mu = rule.sigma * (2 * a / r_i) * (1 - a * r_i / 2)

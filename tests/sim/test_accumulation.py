@@ -5,6 +5,7 @@ from decimal import Decimal
 
 import numpy as np
 import pytest
+from _dfj_exact import accumulation_point, dfj_events
 
 import optform
 from optform.comm import DFJ, Clamp, PaperRule, ZDrift
@@ -16,8 +17,6 @@ from optform.sim._accumulation import (
     detector_state,
     note_trigger,
 )
-
-from _dfj_exact import accumulation_point, dfj_events
 
 ENGINES = ("compiled", "reference")
 

@@ -2,11 +2,9 @@
 the replay audit from the events table (optform.sim.guarantee_audit); the audits catch a
 rule that claims more than it keeps (issue 21)."""
 
-import dataclasses
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import optform
@@ -23,7 +21,6 @@ from optform.comm import (
     ZDrift,
 )
 from optform.errors import InvalidParameterError
-from optform.graphs import named
 from optform.sim import guarantee_audit
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "comm"))

@@ -8,13 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _conditions import check_run
 
 import optform
 from optform.comm import DFJ, Clamp, CorrectedRule, DynamicDFJ, HubPromise, PaperRule, Relative, ZDrift
 from optform.graphs import named
 from optform.sim import EventTable
-
-from _conditions import check_run
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "comm"))
 from test_trigger_rules import ATLAS, _scenario, _topology  # noqa: E402

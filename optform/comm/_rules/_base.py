@@ -510,8 +510,8 @@ def clamp_schedule(vehicles, t, xi, t_hat, lo, hi, next_break) -> Schedule:
     the next path break to the rule's times ``t + xi``."""
     breach = None
     if np.any(xi < 0):  # the kernel cannot honour its condition (optform.sim._accumulation)
-        breach = np.maximum(-xi, 0.0)
-        xi = np.maximum(xi, 0.0)
+        breach = (xi < 0).astype(float)
+        xi = np.where(xi < 0, -1.0 - xi, xi)
     times = t + xi
     v = vehicles
     lo_t = t_hat[v] + lo[v]

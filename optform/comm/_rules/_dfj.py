@@ -49,7 +49,7 @@ Where optform departs from the source, and why:
   communicating.
 * Zeno. DFJ prove that not every agent is Zeno; a single agent can be (its
   ``z_i`` crossing zero while neighbours move). With ``tau_min = 0`` the engine
-  detects an accumulation and stops the run there (``stats["deadlock"]``); a
+  detects an accumulation and stops the run there (``stats["accumulation"]``); a
   positive ``tau_min`` avoids it but voids the claim while it acts.
 
 Dynamic variant (Girard, "Dynamic triggering mechanisms for event-triggered
@@ -90,6 +90,7 @@ from ._kernels import (
     error_at,
     first_crossing,
     njit,
+    report,
     sq_noise,
     z_rate_size,
 )
@@ -188,7 +189,7 @@ def dfj_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zh
     if tau > 0.0:
         p, n, dp, dn = _dfj_sides(tau, ev, v, me, z, dz, s, r, mu, band)
         bad = max(bad, condition_breach(p, n, dp, dn))
-    return -bad if bad > 0.0 else xi
+    return report(xi, bad)
 
 
 @njit(cache=True, nogil=True)
@@ -236,7 +237,7 @@ def dynamic_dfj_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e
         deta = NOISE_UNIT * (eta + kw * tau * (p + n + p1 + n1))
         bad = max(bad, condition_breach(tk * p1, max(eta1, 0.0) + tk * n1, tk * dp1,
                                         tk * dn1 + deta))
-    return -bad if bad > 0.0 else xi
+    return report(xi, bad)
 
 
 @dataclass(frozen=True)

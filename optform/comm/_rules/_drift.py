@@ -18,7 +18,7 @@ squared-rooted here); it is sound but it is not DFJ's condition. Without a dead 
 Zeno-free: a vehicle with ``zhat_i = 0`` (or ``z_i`` near zero while its
 neighbours move) must update again at once, so six vehicles on a ring from
 ``x0 = 0, 1, ..., 5`` stop at an accumulation of events at t = 0.44 s (the engine
-detects it, ``stats["deadlock"]``); with ``epsilon = 0.01`` the same run reaches
+detects it, ``stats["accumulation"]``); with ``epsilon = 0.01`` the same run reaches
 25 s with 204 surfacings and the guarantee names a minimum interval.
 
 :class:`Relative` uses the same condition without listening (only the
@@ -44,6 +44,7 @@ from ._kernels import (
     crossing_tau,
     first_crossing,
     njit,
+    report,
     sq_noise,
     wake_time,
     z_rate_size,
@@ -104,7 +105,7 @@ def drift_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, 
     if tau > 0.0:
         p, n, dp, dn = _drift_sides(tau, zh, z, dz, s, r, mu, lim, idle[i])
         bad = max(bad, condition_breach(p, n, dp, dn))
-    return -bad if bad > 0.0 else xi
+    return report(xi, bad)
 
 
 @dataclass(frozen=True)

@@ -66,7 +66,8 @@ fast, so intervals cluster after neighbours' surfacings.
 
 Without a dead band no minimum interval is proven, and runs do reach an
 accumulation of events: six vehicles on a ring from ``x0 = 0, 1, ..., 5`` stop at
-t = 0.44 s after 1098 surfacings (the engine detects it, ``stats["deadlock"]``);
+t* = 0.44 s, intervals halving, after 94 surfacings (the engine detects it and stops
+there, ``stats["accumulation"]``);
 with ``epsilon = 0.01`` the same run reaches 25 s with 569. Use a dead band.
 """
 
@@ -92,6 +93,7 @@ from ._kernels import (
     crossing_tau,
     njit,
     piecewise_linear_crossing,
+    report,
     z_rate_size,
 )
 
@@ -198,11 +200,10 @@ def hub_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zh
     # the condition's check (optform.comm._rules._kernels): at the crossing the bound
     # |z_i - zhat_i| <= G_i = target must exceed the round-off of z_i
     tau = crossing_tau(t, xi)
+    bad = 0.0
     if tau > 0.0:
         bad = condition_breach(target, target, NOISE_UNIT * (zs[0] + zs[1] + zs[2] + (
             zr[0] + zr[1] + zr[2]) * tau), 0.0)
-        if bad > 0.0:
-            return -bad
     if idle[i]:
         # consecutive idle wakes back off (extra[i, 0] counts them): an idle vehicle adds
         # nothing to V', so its wake time bears on the practical ball, not on the claim
@@ -210,7 +211,7 @@ def hub_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zh
         extra[i, 0] += 1.0
     else:
         extra[i, 0] = 0.0
-    return xi
+    return report(xi, bad)
 
 
 @dataclass(frozen=True)

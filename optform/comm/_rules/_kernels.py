@@ -22,8 +22,8 @@ at ``tau = (t + xi) - t`` (its crossing on the float64 time grid), as ``P <= N``
 ``P, N >= 0`` and first-order bounds ``dP, dN`` on their round-off (built from the
 magnitudes of every term, :data:`NOISE_UNIT`). When ``P + dP - max(N - dN, 0)`` exceeds
 ``CONDITION_RTOL (P + N)`` (the condition is broken there, or float64 cannot decide it),
-it returns ``-breach < 0`` instead of ``xi`` (:func:`condition_breach`); the event loops
-then stop the run at the current event. A value computed as exactly zero carries no
+it returns ``-1 - xi < 0`` instead of ``xi`` (:func:`report`); the event loops then stop
+the run at the current event (or, where tau_min holds that vehicle anyway, use ``xi``). A value computed as exactly zero carries no
 round-off (exact symmetric data stay decidable).
 """
 
@@ -44,7 +44,8 @@ except ImportError:  # pragma: no cover - numba is a core dependency
 
 __all__ = ["DEADBAND_HYSTERESIS", "schedule_many", "first_crossing", "cubic_first_crossing",
            "z_and_rate", "z_rate_size", "error_at", "wake_time", "piecewise_linear_crossing",
-           "CONDITION_RTOL", "NOISE_UNIT", "condition_breach", "crossing_tau", "sq_noise"]
+           "CONDITION_RTOL", "NOISE_UNIT", "condition_breach", "crossing_tau", "sq_noise",
+           "report", "reported_time"]
 
 #: an idle vehicle (dead band) wakes when ``|z_i|`` may exceed this times ``epsilon``
 DEADBAND_HYSTERESIS = 2.0
@@ -137,6 +138,20 @@ def condition_breach(p, n, dp, dn):
     if hi <= CONDITION_RTOL * scale or math.isnan(hi):
         return 0.0
     return hi / scale if scale > 0.0 else 1.0
+
+
+@njit(cache=True, nogil=True)
+def report(xi, bad):
+    """What a kernel returns: ``xi`` when its condition is honoured (``bad == 0``), else
+    ``-1 - xi < 0`` (the breach flag; the loops recover ``xi`` with :func:`reported_time`
+    where the clamp holds the vehicle anyway)."""
+    return -1.0 - xi if bad > 0.0 else xi
+
+
+@njit(cache=True, nogil=True)
+def reported_time(r):
+    """The ``xi`` of a kernel's return ``r`` (:func:`report`)."""
+    return -1.0 - r if r < 0.0 else r
 
 
 @njit(cache=True, nogil=True)

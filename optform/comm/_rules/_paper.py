@@ -18,10 +18,11 @@ bound after (31) is ``a < 2/(3 n_i)``, not ``2 n_i / 3``; (34) counts ``1/(2a)``
 twice; (40) has a sign error (``z_i(t_k + xi) = Phi_i + P_i xi`` with
 ``Phi_i = z_i(t_k)``); the ``gamma`` term does not depend on ``xi``, so the condition
 is often violated at ``xi = 0`` and without ``tau_min`` the rule re-triggers for
-ever (the engine reports a deadlock); and the prediction assumes no neighbour
-surfaces meanwhile, so ``V`` can increase. :class:`CorrectedRule` fixes the
-algebra (``Phi_i = z_i(t_k)``, ``P_i = z_i'``, the ``gamma`` term counted once,
-``a < 2/(3 n_i)``); the last two objections remain, so neither rule claims
+ever (the engine stops at that accumulation of events, ``stats["accumulation"]``);
+and the prediction assumes no neighbour surfaces meanwhile, so ``V`` can increase.
+:class:`CorrectedRule` fixes the algebra (``Phi_i = z_i(t_k)``, ``P_i = z_i'``, the
+``gamma`` term counted once, ``a < 2/(3 n_i)``); the last two objections remain, so
+neither rule claims
 anything: both are measured, and both default to the clamp
 ``Clamp("auto", "auto")`` on which their convergence rests.
 """
@@ -43,6 +44,7 @@ from ._kernels import (
     error_at,
     first_crossing,
     njit,
+    report,
     wake_time,
     z_and_rate,
     z_rate_size,
@@ -168,7 +170,7 @@ def paper43_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat
     xi = first_crossing(aa, bb, cc)
     bad = _printed_breach(i, t, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, s_rho,
                           s_phi, m_now, m_rho, m_phi, gam, False)
-    return -bad if bad > 0.0 else xi
+    return report(xi, bad)
 
 
 @njit(cache=True, nogil=True)
@@ -201,7 +203,7 @@ def paper49_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat
     xi = first_crossing(aa, bb, cc)
     bad = _printed_breach(i, t, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, s_rho,
                           s_phi, m_now, m_rho, m_phi, gam, True)
-    return -bad if bad > 0.0 else xi
+    return report(xi, bad)
 
 
 @njit(cache=True, nogil=True)
@@ -250,7 +252,7 @@ def corrected_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_h
             dn += beta * 2.0 * abs(y) * NOISE_UNIT * r[k] * tau
         p = vv * tau * tau + gam
         bad = condition_breach(p, n, NOISE_UNIT * p, dn)
-    return -bad if bad > 0.0 else xi
+    return report(xi, bad)
 
 
 def _eq49_constants(state, nbrs, a, sigma):
@@ -283,7 +285,8 @@ class PaperRule(TriggerRule):
         ``a > 0`` is accepted, as printed.
     clamp : Clamp
         Default ``Clamp("auto", "auto")``: ``tau_max_i = 0.99/(K M_ii)``,
-        ``tau_min = 0.01 tau_max_i`` (without it the rule deadlocks).
+        ``tau_min = 0.01 tau_max_i`` (without it the rule re-triggers at once for ever:
+        an accumulation of events, where the engine stops).
     """
 
     equation: int = 43
