@@ -950,21 +950,12 @@ def _part_verdict(part, ctx) -> dict:
                        f"{ctx['rule'].rule_name!r}: {part.statement} (optform certify)",
                        part=kind)
         cex["monte_carlo_run"] = k
-        out["_cex"] = cex
-        if cex["confirmed"]:
-            _add_cause(cex, ctx, kind)
-            out["verdict"] = "REFUTED"
-            out["counterexample"] = {key: cex.get(key) for key in (
-                "path", "first_violation_time", "worst", "engine_violations",
-                "audit_violations", "held_by_clamp", "cause", "without_clamp",
-                "monte_carlo_run")}
-            out["reasons"].append(
-                f"fails in {len(bad)} of {mc.get('runs', 0)} Monte Carlo runs; run {k}, "
-                f"confirmed by replaying its file: first at t = {r['first_violation']:.6g} s, "
-                f"worst relative excess {r['worst']:.4g}"
-                + (" (its proof is contradicted: a bug in the proof or the engine, please "
-                   "report it with the counterexample file)" if proven else ""))
-        else:
+        if not _adopt(out, cex, ctx, kind,
+                      f"fails in {len(bad)} of {mc.get('runs', 0)} Monte Carlo runs; run {k}, "
+                      f"confirmed by replaying its file: first at t = {r['first_violation']:.6g}"
+                      f" s, worst relative excess {r['worst']:.4g}"
+                      + (" (its proof is contradicted: a bug in the proof or the engine, "
+                         "please report it with the counterexample file)" if proven else "")):
             out["reasons"].append(f"the engine saw it fail in Monte Carlo run {k}, but the "
                                   "replayed file did not confirm it")
         return out
@@ -978,18 +969,10 @@ def _part_verdict(part, ctx) -> dict:
                            f"# counterexample to '{ctx['claim'].claim}' of rule "
                            f"{ctx['rule'].rule_name!r}: V increases (optform certify)")
             cex["search"] = res.to_dict()
-            out["_cex"] = cex
-            if cex["confirmed"]:
-                _add_cause(cex, ctx, kind)
-                out["verdict"] = "REFUTED"
-                out["counterexample"] = {key: cex.get(key) for key in (
-                    "path", "first_violation_time", "worst", "engine_violations",
-                    "audit_violations", "held_by_clamp", "cause", "without_clamp")}
-                out["reasons"].append(
-                    f"counterexample: V increases at t = {cex['first_increase_time']:.6g} s "
-                    f"(exact engine: {cex['lyapunov_increases']} increases, audit: "
-                    f"{cex['audit_increases']})")
-            else:
+            if not _adopt(out, cex, ctx, kind,
+                          f"counterexample: V increases at t = {cex['first_increase_time']:.6g}"
+                          f" s (exact engine: {cex['lyapunov_increases']} increases, audit: "
+                          f"{cex['audit_increases']})"):
                 out["reasons"].append("the search found an increase that the replayed file "
                                       "did not confirm")
             return out
@@ -1008,6 +991,24 @@ def _part_verdict(part, ctx) -> dict:
     else:
         out["reasons"].insert(0, "its proof needs conditions that fail here")
     return out
+
+
+#: what a part's verdict keeps of its counterexample
+_CEX_KEYS = ("path", "first_violation_time", "worst", "engine_violations", "audit_violations",
+             "held_by_clamp", "cause", "without_clamp", "monte_carlo_run")
+
+
+def _adopt(out, cex, ctx, kind, reason) -> bool:
+    """A part's counterexample: REFUTED with its cause when the replayed file confirms it
+    (returns whether it did)."""
+    out["_cex"] = cex
+    if not cex["confirmed"]:
+        return False
+    _add_cause(cex, ctx, kind)
+    out["verdict"] = "REFUTED"
+    out["counterexample"] = {key: cex[key] for key in _CEX_KEYS if key in cex}
+    out["reasons"].append(reason)
+    return True
 
 
 def _add_cause(cex, ctx, kind):

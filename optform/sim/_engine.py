@@ -220,14 +220,15 @@ def _run_reference(scenario, state, model, progress, max_rows=None):
         note_trigger,
     )
     from ._vcheck import (
+        ACC0,
         LYAPUNOV_CHECK_LIMIT,
         QMatrix,
         audit_ball,
         audit_dict,
         audit_interval,
         audit_monotone,
+        audit_rows,
         is_increase,
-        new_audit,
         vdot_at,
     )
 
@@ -258,13 +259,13 @@ def _run_reference(scenario, state, model, progress, max_rows=None):
     if rule is not None:
         parts, acc_prm = _part_audit_data(state, rule)
     else:
+        from ..comm import LoopData
         from ._accumulation import detector_params
 
         parts = None
-        acc_prm = detector_params(state.gain, float(np.abs(state.data).sum(axis=1).max()
-                                                    if state.data.size else 1.0))
+        acc_prm = detector_params(state.gain, float(LoopData.from_state(state).row_sum.max()))
     det = detector_state(n)
-    aud = new_audit()
+    parts_acc = [ACC0, ACC0, ACC0]  # the parts' audits (monotone, ball, min_interval)
     rule_lo = rule.prepare(state)[1] if rule is not None else np.zeros(n)
     do_ball = parts is not None and bool(np.isfinite(parts["radius"]).any())
     do_mini = parts is not None and bool((parts["h_min"] > 0).any() or (parts["travel"] > 0).any())
@@ -287,23 +288,25 @@ def _run_reference(scenario, state, model, progress, max_rows=None):
         ff = state.feedforward(np.nextafter(t, -np.inf) if left and t > 0 else t)
         vdot, v, noise = vdot_at(float(t), q.indptr, q.indices, q.data, q.consensus,
                                  state.x_rec, state.t_rec, state.u, state.offsets, center, ff)
-        if is_increase(vdot, v, noise, state.gain, q.rmax):
+        inc = is_increase(vdot, v, noise, state.gain, q.rmax)
+        if inc:
             stats["lyapunov_increases"] += 1
             if stats["lyapunov_first_increase"] is None:
                 stats["lyapunov_first_increase"] = float(t)
         if first:
             mono["v0"] = float(v)
         if parts is not None:
-            audit_monotone(aud, float(t), vdot, v, noise, state.gain, q.rmax, mono["slack"],
-                           mono["w"], mono["v0"],
-                           mono["int"] + state.gain * mono["slack"] * (t - mono["t"]))
+            parts_acc[0] = audit_monotone(
+                parts_acc[0], float(t), vdot, v, noise, state.gain, q.rmax, mono["slack"],
+                mono["w"], mono["v0"], mono["int"] + state.gain * mono["slack"] * (t - mono["t"]),
+                inc)
 
     def audit_balls(vehicles, t):
         center = np.asarray(state.path.center(t), dtype=float)
         for v in vehicles:
-            audit_ball(aud, int(v), float(t), state.indptr, state.indices, state.data,
-                       state.x_rec, state.t_rec, state.u, state.offsets, center,
-                       float(parts["radius"][v]))
+            parts_acc[1] = audit_ball(parts_acc[1], int(v), float(t), state.indptr,
+                                      state.indices, state.data, state.x_rec, state.t_rec,
+                                      state.u, state.offsets, center, float(parts["radius"][v]))
 
     def process(up, upd, t, first=False, trig=()):
         nonlocal n_events
@@ -316,9 +319,9 @@ def _run_reference(scenario, state, model, progress, max_rows=None):
         if do_mini and not first:
             for v in trig:
                 if clamp_now[v] <= 1:
-                    audit_interval(aud, int(v), float(t), float(t - state.t_hat[v]),
-                                   float(parts["h_min"][v]), float(parts["travel"][v]),
-                                   float(speed[v]))
+                    parts_acc[2] = audit_interval(
+                        parts_acc[2], int(v), float(t), float(t - state.t_hat[v]),
+                        float(parts["h_min"][v]), float(parts["travel"][v]), float(speed[v]))
         is_up = np.isin(upd, up)
         interval = np.full(upd.size, np.nan) if first else t - last_row[upd]
         oldest = np.array([t - state.t_hat[state.neighbors(i)].min()
@@ -447,7 +450,8 @@ def _run_reference(scenario, state, model, progress, max_rows=None):
     t_s, pos, vel = _add_event_samples(events, scenario.initial, ev_t, t_s, pos, vel, n)
     stats["deadlock"] = deadlock_alias(acc)
     stats["audit"] = (None if parts is None else
-                      _audit_stats(audit_dict(aud, parts["kinds"]), check_v))
+                      _audit_stats(audit_dict(audit_rows(*parts_acc), parts["kinds"]),
+                                   check_v))
     stats["horizon_reached"] = float(horizon_end)
     ref = scenario.formation.positions(t_s)
     return t_s, pos, vel, ref, events, stats
@@ -596,7 +600,10 @@ def simulate(scenario, *, engine: str | None = None, progress: bool | None = Non
         ``stats`` holds ``margin_check`` (what the check before the run found, or why it
         was skipped), ``memory_estimate_bytes``, ``numerically_finite`` (every sampled
         error is finite) and ``error_growing`` (the error at the end exceeds the error at
-        t = 0, or is not finite; then ``convergence_time`` is None).
+        t = 0, or is not finite; then ``convergence_time`` is None); for a trigger rule
+        ``accumulation`` (the run stopped at an accumulation point of events t*, nothing
+        recorded after it: :mod:`optform.sim._accumulation`) and ``audit`` (each part of
+        the rule's guarantee checked at every event).
 
     Raises
     ------

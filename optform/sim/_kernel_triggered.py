@@ -21,7 +21,7 @@ import numpy as np
 
 from ..comm._rules._kernels import njit, reported_time
 from ._accumulation import extrapolate, note_trigger
-from ._vcheck import audit_ball, audit_interval, audit_monotone, is_increase, vdot_at
+from ._vcheck import NOISE, audit_ball, audit_interval, audit_monotone, is_increase, vdot_at
 
 __all__ = ["run_triggered", "CACHED_LOOPS", "FLAG_UPLOAD", "FLAG_UPDATE", "FLAG_RESCHEDULE", "FLAG_BROADCAST",
            "FLAG_NEEDS_V", "FLAG_CHECK_V", "FLAG_MONOTONE_W", "FLAG_BALL", "FLAG_MIN_INTERVAL"]
@@ -243,7 +243,8 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
     1, 2 or 3, ``acc_time`` the extrapolated ``t*``, ``acc_vehicles (N,)`` a mask.
     The run stops before recording an event at or after ``t*``.
 
-    Audits of the guarantee's parts, written in ``aud (3, 5)`` (:func:`audit_note`):
+    Audits of the guarantee's parts, written at the end in ``aud (3, 5)``
+    (:func:`optform.sim._vcheck.audit_note`):
     the monotone part at every check of ``V'`` (``V' <= K sum_active slack_i``, or with
     ``FLAG_MONOTONE_W`` only ``V <= V(0)``), the ball ``|z_i| <= radius_i`` of every idle
     vehicle whose ``z_i`` changes slope (flag ``FLAG_BALL``), the minimum interval at
@@ -305,12 +306,27 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
     was_idle = np.zeros(n, np.bool_)
     speed = np.zeros(n)
     slack_act = 0.0
+    n_idle = 0
+    nz = 0
+    ball_set = False
     for v in range(n):
-        if not idle[v]:
+        if idle[v]:
+            n_idle += 1
+        else:
             slack_act += slack[v]
     v_start = -1.0
+    a_mono = (0.0, 0.0, -1.0, -math.inf, -1.0)  # the parts' accumulators (_vcheck.ACC0)
+    a_ball = a_mono
+    a_mini = a_mono
     w_int = 0.0
     t_slack = 0.0
+    # without a slack the monotone part is the V' test that counts n_inc
+    mono_plain = not mono_w
+    for v in range(n):
+        if slack[v] != 0.0:
+            mono_plain = False
+    m_chk = 0
+    m_worst = -math.inf
     status = 0
     st_time = -1.0
     st_veh = -1
@@ -361,33 +377,45 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
         w_int += K * slack_act * (t - t_slack)
         t_slack = t
         if check_v and not first:
-            _path_at(tb, cb, vb, t, center, ff, True)
+            if tb.size > 1:
+                _path_at(tb, cb, vb, t, center, ff, True)
             vd, vv, noise = vdot_at(t, qp, qi, qd, q_consensus, x_rec, t_rec, u, offsets, center, ff)
-            _path_at(tb, cb, vb, t, center, ff)
-            if is_increase(vd, vv, noise, K, q_rmax):
+            if tb.size > 1:
+                _path_at(tb, cb, vb, t, center, ff)
+            inc = is_increase(vd, vv, noise, K, q_rmax)
+            if inc:
                 n_inc += 1
                 if first_inc < 0:
                     first_inc = t
-            audit_monotone(aud, t, vd, vv, noise, K, q_rmax, slack_act, mono_w, v_start, w_int)
+            if mono_plain:  # the monotone part is the V' test itself: only its worst excess
+                m_chk += 1
+                ex = (vd - NOISE * noise) / (K * q_rmax * max(vv, 1e-300))
+                if ex > m_worst:
+                    m_worst = ex
+            else:
+                a_mono = audit_monotone(a_mono, t, vd, vv, noise, K, q_rmax, slack_act, mono_w,
+                                        v_start, w_int, inc)
         # ---- minimum interval at every own trigger whose interval the rule chose
         if do_mini and not first:
             for q in range(n_t):
                 v = set_t[q]
                 if clamp_now[v] <= 1:
-                    audit_interval(aud, v, t, t - t_hat[v], h_min[v], travel[v], speed[v])
+                    a_mini = audit_interval(a_mini, v, t, t - t_hat[v], h_min[v], travel[v],
+                                            math.sqrt(speed[v]))
         # ---- rows (before the update: interval and oldest broadcast used)
         if rows + nr > max_rows:
             status = 2
             st_time = t
             break
-        o_time = _grow(o_time, rows + nr)
-        o_veh = _grow(o_veh, rows + nr)
-        o_pos = _grow(o_pos, rows + nr)
-        o_vel = _grow(o_vel, rows + nr)
-        o_int = _grow(o_int, rows + nr)
-        o_clamp = _grow(o_clamp, rows + nr)
-        o_old = _grow(o_old, rows + nr)
-        o_role = _grow(o_role, rows + nr)
+        if rows + nr > o_time.shape[0]:  # every output has the same capacity
+            o_time = _grow(o_time, rows + nr)
+            o_veh = _grow(o_veh, rows + nr)
+            o_pos = _grow(o_pos, rows + nr)
+            o_vel = _grow(o_vel, rows + nr)
+            o_int = _grow(o_int, rows + nr)
+            o_clamp = _grow(o_clamp, rows + nr)
+            o_old = _grow(o_old, rows + nr)
+            o_role = _grow(o_role, rows + nr)
         for q in range(nr):
             v = set_r[q]
             r = rows + q
@@ -433,7 +461,8 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
                     qe_buf[v, k], _ = _qe_qde(v, t, cp, ci, cd, k, x_rec, t_rec, u, offsets,
                                               center, ff)
         # ---- switch
-        if do_ball:
+        ball_set = do_ball and n_idle > 0  # idle vehicles whose z changes slope here
+        if ball_set:
             nz = _mark_union(set_r, nr, True, indptr, indices, stamp_z, tag, set_z, 0)
             for q in range(nr):
                 was_idle[set_r[q]] = idle[set_r[q]]
@@ -457,14 +486,9 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
                     u[v, k] = ff[k] if new_idle else ff[k] - K * corr[v, k]
             if new_idle != idle[v]:
                 slack_act += -slack[v] if new_idle else slack[v]
+                n_idle += 1 if new_idle else -1
             idle[v] = new_idle
             last_row[v] = t
-            spd = 0.0
-            for k in range(d):
-                spd += (u[v, k] - ff[k]) * (u[v, k] - ff[k])
-            spd = math.sqrt(spd)
-            if stamp_b[v] == tag or spd > speed[v]:
-                speed[v] = spd
             for k in range(d):
                 o_pos[rows + q, k] = x_rec[v, k]
                 o_vel[rows + q, k] = u[v, k]
@@ -476,23 +500,47 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
             status = 1
             st_time = t
             break
+        # ---- the largest squared speed |u - x_f'|^2 held since each updater's broadcast
+        if do_mini:
+            for q in range(nr):
+                v = set_r[q]
+                s2 = 0.0
+                for k in range(d):
+                    dv = u[v, k] - ff[k]
+                    s2 += dv * dv
+                if stamp_b[v] == tag or s2 > speed[v]:
+                    speed[v] = s2
         # ---- the ball of every idle vehicle whose z changes slope here
-        if do_ball:
+        if ball_set:
             for q in range(nz):
                 v = set_z[q]
                 if idle[v] or (stamp_r[v] == tag and was_idle[v]):
-                    audit_ball(aud, v, t, indptr, indices, data, x_rec, t_rec, u, offsets,
-                                center, radius[v])
+                    a_ball = audit_ball(a_ball, v, t, indptr, indices, data, x_rec, t_rec, u,
+                                        offsets, center, radius[v])
+        elif do_ball and n_idle > 0:  # none was idle before: only updaters turned idle
+            for q in range(nr):
+                v = set_r[q]
+                if idle[v]:
+                    a_ball = audit_ball(a_ball, v, t, indptr, indices, data, x_rec, t_rec, u,
+                                        offsets, center, radius[v])
         # ---- V' just after
         if check_v:
             vd, vv, noise = vdot_at(t, qp, qi, qd, q_consensus, x_rec, t_rec, u, offsets, center, ff)
-            if is_increase(vd, vv, noise, K, q_rmax):
+            inc = is_increase(vd, vv, noise, K, q_rmax)
+            if inc:
                 n_inc += 1
                 if first_inc < 0:
                     first_inc = t
             if first:
                 v_start = vv
-            audit_monotone(aud, t, vd, vv, noise, K, q_rmax, slack_act, mono_w, v_start, w_int)
+            if mono_plain:
+                m_chk += 1
+                ex = (vd - NOISE * noise) / (K * q_rmax * max(vv, 1e-300))
+                if ex > m_worst:
+                    m_worst = ex
+            else:
+                a_mono = audit_monotone(a_mono, t, vd, vv, noise, K, q_rmax, slack_act, mono_w,
+                                        v_start, w_int, inc)
         # ---- next times
         if needs_v:
             if tracked:
@@ -598,17 +646,31 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
         if check_v and acc_cause != 3:
             vd, vv, noise = vdot_at(t_end, qp, qi, qd, q_consensus, x_rec, t_rec, u, offsets,
                                     center, ff)
-            if is_increase(vd, vv, noise, K, q_rmax):
+            inc = is_increase(vd, vv, noise, K, q_rmax)
+            if inc:
                 n_inc += 1
                 if first_inc < 0:
                     first_inc = t_end
-            audit_monotone(aud, t_end, vd, vv, noise, K, q_rmax, slack_act, mono_w, v_start,
-                           w_int + K * slack_act * (t_end - t_slack))
+            if mono_plain:
+                m_chk += 1
+                ex = (vd - NOISE * noise) / (K * q_rmax * max(vv, 1e-300))
+                if ex > m_worst:
+                    m_worst = ex
+            else:
+                a_mono = audit_monotone(a_mono, t_end, vd, vv, noise, K, q_rmax, slack_act,
+                                        mono_w, v_start, w_int + K * slack_act * (t_end - t_slack),
+                                        inc)
         if do_ball:
             for v in range(n):
                 if idle[v]:
-                    audit_ball(aud, v, t_end, indptr, indices, data, x_rec, t_rec, u, offsets,
-                                center, radius[v])
+                    a_ball = audit_ball(a_ball, v, t_end, indptr, indices, data, x_rec, t_rec,
+                                        u, offsets, center, radius[v])
+    if mono_plain:
+        a_mono = (float(m_chk), float(n_inc), first_inc if n_inc else -1.0, m_worst, -1.0)
+    for k in range(5):
+        aud[0, k] = a_mono[k]
+        aud[1, k] = a_ball[k]
+        aud[2, k] = a_mini[k]
     return (rows, o_time[:rows], o_veh[:rows], o_pos[:rows], o_vel[:rows], o_int[:rows],
             o_clamp[:rows], o_old[:rows], o_role[:rows], n_inc, first_inc, acc_cause, acc_time,
             acc_veh, status, st_time, st_veh, t_end)

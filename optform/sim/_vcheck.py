@@ -31,8 +31,9 @@ except ImportError:  # pragma: no cover
         return wrap(args[0]) if args and callable(args[0]) else wrap
 
 __all__ = ["RTOL", "NOISE", "QMatrix", "vdot_at", "is_increase", "LYAPUNOV_CHECK_LIMIT",
-           "lyapunov_audit", "PART_RTOL", "AUDIT_PARTS", "z_norm", "audit_note", "new_audit",
-           "audit_dict", "audit_monotone", "audit_ball", "audit_interval", "guarantee_audit"]
+           "lyapunov_audit", "PART_RTOL", "AUDIT_PARTS", "ACC0", "z_norm", "audit_note",
+           "new_audit", "audit_rows", "audit_dict", "audit_monotone", "audit_ball",
+           "audit_interval", "guarantee_audit"]
 
 #: relative size below which a positive V' is not counted (times K r_max V)
 RTOL = 1e-9
@@ -122,66 +123,73 @@ def z_norm(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center):
     return math.sqrt(s)
 
 
+#: the empty accumulator of one part's audit: ``(checked, violations, first violation
+#: time, worst excess, vehicle)`` (a tuple of floats the loops carry in registers)
+ACC0 = (0.0, 0.0, -1.0, -math.inf, -1.0)
+
+
 def new_audit() -> np.ndarray:
-    """The loops' audit array: one row per part of :data:`AUDIT_PARTS`, columns
-    ``(checked, violations, first violation time, worst excess, vehicle)``."""
-    aud = np.zeros((len(AUDIT_PARTS), 5))
-    aud[:, 2] = -1.0
-    aud[:, 3] = -np.inf
-    aud[:, 4] = -1.0
-    return aud
+    """The loops' audit array: one row per part of :data:`AUDIT_PARTS`, the columns of
+    :data:`ACC0`."""
+    return np.array([ACC0] * len(AUDIT_PARTS), dtype=float)
 
 
 @njit(cache=True, nogil=True)
-def audit_note(aud, part, t, excess, violated, vehicle):
-    """Count one check of ``part`` at ``t`` (its relative ``excess``; ``violated``)."""
-    aud[part, 0] += 1.0
-    if excess > aud[part, 3]:
-        aud[part, 3] = excess
+def audit_note(acc, t, excess, violated, vehicle):
+    """``acc`` with one more check at ``t`` (its relative ``excess``; ``violated``)."""
+    c, b, f, w, v = acc
+    c += 1.0
+    if excess > w:
+        w = excess
     if violated:
-        aud[part, 1] += 1.0
-        if aud[part, 2] < 0.0:
-            aud[part, 2] = t
-            aud[part, 4] = vehicle
+        b += 1.0
+        if f < 0.0:
+            f = t
+            v = float(vehicle)
+    return (c, b, f, w, v)
 
 
 @njit(cache=True, nogil=True)
-def audit_monotone(aud, t, vd, vv, noise, K, rmax, slack_act, mono_w, v_start, w_int):
-    """The monotone part at one check of ``V'`` (row 0 of ``aud``): ``V' <= K slack_act``
-    with :func:`is_increase`'s test, or (``mono_w``) ``V <= V(0) + w_int``
-    (``w_int = K int sum_active slack``)."""
+def audit_monotone(acc, t, vd, vv, noise, K, rmax, slack_act, mono_w, v_start, w_int, inc):
+    """The monotone part at one check of ``V'``: ``V' <= K slack_act`` with
+    :func:`is_increase`'s test (``inc``: that test on ``V'`` itself, reused when
+    ``slack_act = 0``), or (``mono_w``) ``V <= V(0) + w_int`` (``w_int = K int
+    sum_active slack``). Returns the new accumulator."""
     if mono_w:
         if v_start < 0.0:
-            return
+            return acc
         ex = (vv - v_start - w_int) / max(v_start, 1e-300)
-        audit_note(aud, 0, t, ex, ex > PART_RTOL, -1)
-    else:  # the excess of is_increase's test, relative to K r_max V
-        vs = vd - K * slack_act
-        audit_note(aud, 0, t, (vs - NOISE * noise) / (K * rmax * max(vv, 1e-300)),
-                   is_increase(vs, vv, noise, K, rmax), -1)
+        return audit_note(acc, t, ex, ex > PART_RTOL, -1)
+    vs = vd - K * slack_act  # the excess of is_increase's test, relative to K r_max V
+    bad = inc if slack_act == 0.0 else is_increase(vs, vv, noise, K, rmax)
+    return audit_note(acc, t, (vs - NOISE * noise) / (K * rmax * max(vv, 1e-300)), bad, -1)
 
 
 @njit(cache=True, nogil=True)
-def audit_ball(aud, v, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, rad):
-    """The ball part for idle vehicle ``v`` at ``t`` (row 1)."""
+def audit_ball(acc, v, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, rad):
+    """The ball part for idle vehicle ``v`` at ``t``."""
     if math.isinf(rad):
-        return
+        return acc
     zn = z_norm(v, t, indptr, indices, data, x_rec, t_rec, u, offsets, center)
     ex = zn / rad - 1.0 if rad > 0.0 else (math.inf if zn > 0.0 else 0.0)
-    audit_note(aud, 1, t, ex, ex > PART_RTOL, v)
+    return audit_note(acc, t, ex, ex > PART_RTOL, v)
 
 
 @njit(cache=True, nogil=True)
-def audit_interval(aud, v, t, interval, h, travel, speed):
-    """The minimum-interval part for ``v``'s own trigger at ``t`` (row 2)."""
+def audit_interval(acc, v, t, interval, h, travel, speed):
+    """The minimum-interval part for ``v``'s own trigger at ``t``."""
     bound = h
     if travel > 0.0 and speed > 0.0 and travel / speed > bound:
         bound = travel / speed
     if bound <= 0.0:
-        return
+        return acc
     ex = 1.0 - interval / bound
-    audit_note(aud, 2, t, ex, ex > PART_RTOL, v)
+    return audit_note(acc, t, ex, ex > PART_RTOL, v)
 
+
+def audit_rows(*accs) -> np.ndarray:
+    """The audit array (rows of :data:`AUDIT_PARTS`) from the parts' accumulators."""
+    return np.array([tuple(float(x) for x in a) for a in accs], dtype=float)
 
 
 def audit_dict(aud: np.ndarray, kinds) -> dict:
@@ -196,6 +204,14 @@ def audit_dict(aud: np.ndarray, kinds) -> dict:
                      "worst": float(worst) if checked and np.isfinite(worst) else None,
                      "vehicle": int(veh) if bad and veh >= 0 and kind != "monotone" else None}
     return out
+
+
+def _replay_start(sc):
+    """``(n, dim, x_rec, t_rec, u, offsets, path)``: the hub's records before the
+    deployment of a resolved scenario (a replay of its events table starts there)."""
+    n, dim = sc.initial.shape
+    return (n, dim, np.array(sc.initial, dtype=float), np.zeros(n), np.zeros((n, dim)),
+            np.ascontiguousarray(sc.formation.offsets, dtype=float), sc.formation.path)
 
 
 def lyapunov_audit(scenario, result, matrices=None) -> dict:
@@ -227,12 +243,7 @@ def lyapunov_audit(scenario, result, matrices=None) -> dict:
         matrices = [0.5 * (sp.csr_array(m) + sp.csr_array(m).T) for m in mats]
     q = QMatrix(matrices)
     ev = result.events
-    n, dim = sc.initial.shape
-    x_rec = np.array(sc.initial, dtype=float)
-    t_rec = np.zeros(n)
-    u = np.zeros((n, dim))
-    offsets = np.ascontiguousarray(sc.formation.offsets, dtype=float)
-    path = sc.formation.path
+    n, dim, x_rec, t_rec, u, offsets, path = _replay_start(sc)
     end = float(result.stats.get("horizon_reached", sc.horizon))
     times = np.unique(ev.time)
     bounds = np.searchsorted(ev.time, times)
@@ -325,19 +336,14 @@ def guarantee_audit(scenario, result, rule=None) -> dict:
     loop = LoopData(tuple(mats), float(sc.gain))
     q = QMatrix([0.5 * (m + m.T) for m in mats])
     mq = QMatrix(mats)  # z = M e on its own pattern
-    n, dim = sc.initial.shape
-    x_rec = np.array(sc.initial, dtype=float)
-    t_rec = np.zeros(n)
-    u = np.zeros((n, dim))
-    offsets = np.ascontiguousarray(sc.formation.offsets, dtype=float)
-    path = sc.formation.path
+    n, dim, x_rec, t_rec, u, offsets, path = _replay_start(sc)
     center0 = np.asarray(path.center(0.0), dtype=float).reshape(dim)
     _, v0, _ = vdot_at(0.0, q.indptr, q.indices, q.data, q.consensus, x_rec, t_rec, u, offsets,
                        center0, np.zeros(dim))
     parts = rule.part_data(loop, max(float(v0), 0.0) * (1.0 + 1e-9))
     eps = np.asarray(rule.deadband(n), dtype=float)
     k_gain = float(sc.gain)
-    aud = new_audit()
+    acc = [ACC0, ACC0, ACC0]
     ev = result.events
     end = float(result.stats.get("horizon_reached", sc.horizon))
     times = np.unique(ev.time)
@@ -365,13 +371,14 @@ def guarantee_audit(scenario, result, rule=None) -> dict:
                                    t_rec, u, offsets, center, ff)
             if first:
                 state["v0"] = float(v)
-            audit_monotone(aud, float(t), vd, v, noise, k_gain, q.rmax, slack,
-                           parts["monotone_w"], state["v0"],
-                           state["int"] + k_gain * slack * (t - state["t"]))
+            acc[0] = audit_monotone(acc[0], float(t), vd, v, noise, k_gain, q.rmax, slack,
+                                    parts["monotone_w"], state["v0"],
+                                    state["int"] + k_gain * slack * (t - state["t"]),
+                                    is_increase(vd, v, noise, k_gain, q.rmax))
         if "ball" in parts["kinds"]:
             for i in np.flatnonzero(idle):
-                audit_ball(aud, int(i), float(t), mq.indptr, mq.indices, mq.data, x_rec, t_rec,
-                           u, offsets, center, float(parts["radius"][i]))
+                acc[1] = audit_ball(acc[1], int(i), float(t), mq.indptr, mq.indices, mq.data,
+                                    x_rec, t_rec, u, offsets, center, float(parts["radius"][i]))
         return slack
 
     last = None
@@ -388,8 +395,9 @@ def guarantee_audit(scenario, result, rule=None) -> dict:
                 for r in rows:
                     i = int(ev.vehicle[r])
                     if ev.role[r] == 0 and ev.clamp[r] <= 1:
-                        audit_interval(aud, i, float(t), float(t - t_hat[i]), float(h_min[i]),
-                                       float(travel[i]), float(speed[i]))
+                        acc[2] = audit_interval(acc[2], i, float(t), float(t - t_hat[i]),
+                                                float(h_min[i]), float(travel[i]),
+                                                float(speed[i]))
         vs = ev.vehicle[rows]
         x_rec[vs] = ev.position[rows]
         t_rec[vs] = t
@@ -409,7 +417,7 @@ def guarantee_audit(scenario, result, rule=None) -> dict:
         state["int"] += k_gain * slack * (end - state["t"])
         state["t"] = end
         check(end, left=True)
-    out = audit_dict(aud, parts["kinds"])
+    out = audit_dict(audit_rows(*acc), parts["kinds"])
     if "min_interval" in out and not mini:
         out["min_interval"]["note"] = ("not checked from the events table: the rule's "
                                        "neighbours upload with the triggering vehicle")

@@ -23,8 +23,9 @@ at ``tau = (t + xi) - t`` (its crossing on the float64 time grid), as ``P <= N``
 magnitudes of every term, :data:`NOISE_UNIT`). When ``P + dP - max(N - dN, 0)`` exceeds
 ``CONDITION_RTOL (P + N)`` (the condition is broken there, or float64 cannot decide it),
 it returns ``-1 - xi < 0`` instead of ``xi`` (:func:`report`); the event loops then stop
-the run at the current event (or, where tau_min holds that vehicle anyway, use ``xi``). A value computed as exactly zero carries no
-round-off (exact symmetric data stay decidable).
+the run at the current event (or, where tau_min holds that vehicle anyway, use ``xi``).
+A value computed as exactly zero carries no round-off (exact symmetric data stay
+decidable).
 """
 
 from __future__ import annotations

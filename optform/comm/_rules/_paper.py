@@ -59,16 +59,14 @@ _SOURCE = "[P] 4.3 eq 43 (consensus) and 4.4 eq 49 (weighted formation law), as 
 def _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec, u, offsets, center, ff, on_x, d):
     """Sums over the neighbours ``j != i`` used by eqs 40-43 (triples): ``sum now_j``,
     ``sum rho_j``, ``sum (rho_j age_j - rec_j)``, ``sum |gamma_j|^2`` and, per axis,
-    ``sum 2 (v_j age_j)^2``; then the magnitude sums bounding the round-off of the first
-    three (:mod:`._kernels`)."""
+    ``sum 2 (v_j age_j)^2``; then, summed over the axes, the magnitude sums that bound the
+    round-off of the first three (:mod:`._kernels`)."""
     s_now = [0.0, 0.0, 0.0]
     s_rho = [0.0, 0.0, 0.0]
     s_phi = [0.0, 0.0, 0.0]
     s_g = [0.0, 0.0, 0.0]
-    m_now = [0.0, 0.0, 0.0]
-    m_rho = [0.0, 0.0, 0.0]
-    m_phi = [0.0, 0.0, 0.0]
     g2 = 0.0
+    m_now = m_rho = m_phi = 0.0
     for p in range(indptr[i], indptr[i + 1]):
         j = indices[p]
         if j == i:
@@ -76,48 +74,29 @@ def _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec, u, offsets, center, 
         age = t - t_rec[j]
         for k in range(d):
             vel = u[j, k] - ff[k]
-            ref = 0.0 if on_x else abs(offsets[j, k] + center[k])
             if on_x:
                 now = x_rec[j, k] + u[j, k] * (t - t_rec[j])
                 rec = x_rec[j, k]
+                ref = 0.0
             else:
                 now = error_at(j, k, t, x_rec, t_rec, u, offsets, center)
                 rec = x_rec[j, k] - (offsets[j, k] + center[k])
+                ref = abs(offsets[j, k] + center[k])
             s_now[k] += now
             s_rho[k] += vel / K
             s_phi[k] += vel / K * age - rec
             g = vel * age
             g2 += g * g
             s_g[k] += 2.0 * g * g
-            m_now[k] += abs(x_rec[j, k]) + abs(u[j, k] * (t - t_rec[j])) + ref
-            m_rho[k] += (abs(u[j, k]) + abs(ff[k])) / K
-            m_phi[k] += abs(vel / K * age) + abs(x_rec[j, k]) + ref
-    return s_now, s_rho, s_phi, g2, s_g, m_now, m_rho, m_phi
+            m_now += abs(x_rec[j, k]) + abs(u[j, k] * age) + ref
+            m_rho += abs(u[j, k]) + abs(ff[k])
+            m_phi += abs(vel / K * age) + abs(x_rec[j, k]) + ref
+    return s_now, s_rho, s_phi, g2, s_g, (m_now, m_rho / K, m_phi)
 
 
 @njit(cache=True, nogil=True)
-def _printed_terms(i, k, t, x_rec, t_rec, u, offsets, center, n_i, s_now, s_rho, s_phi, m_now,
-                   m_rho, m_phi, on_x):
-    """``rho_i, P_i, Phi_i`` of eqs 40-43 on axis ``k`` and bounds on their round-off."""
-    if on_x:
-        own = x_rec[i, k] + u[i, k] * (t - t_rec[i])
-        ref = 0.0
-        phi = s_phi[k] + n_i * x_rec[i, k]
-    else:
-        own = error_at(i, k, t, x_rec, t_rec, u, offsets, center)
-        ref = abs(offsets[i, k] + center[k])
-        phi = s_phi[k] + n_i * x_rec[i, k] - n_i * (offsets[i, k] + center[k])
-    rho_i = -(n_i * own - s_now[k])
-    pp = -n_i * rho_i + s_rho[k]
-    dr = NOISE_UNIT * (n_i * (abs(x_rec[i, k]) + abs(u[i, k] * (t - t_rec[i])) + ref) + m_now[k])
-    dpp = n_i * dr + NOISE_UNIT * m_rho[k]
-    dph = NOISE_UNIT * (m_phi[k] + n_i * abs(x_rec[i, k]) + n_i * ref)
-    return rho_i, pp, phi, dr, dpp, dph
-
-
-@njit(cache=True, nogil=True)
-def _printed_breach(i, t, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, s_rho, s_phi,
-                    m_now, m_rho, m_phi, gam, on_x):
+def _printed_breach(i, t, K, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, s_rho, s_phi,
+                    mags, gam, on_x):
     """The check of :mod:`._kernels` for eqs 43/49, ``|rho xi|^2 + gamma <= sum_k beta_k
     (P_k xi + Phi_k)^2``, at the crossing (the kernels run only for a vehicle that has just
     surfaced: at ``tau = 0`` the condition is the rule's fresh decision)."""
@@ -128,10 +107,22 @@ def _printed_breach(i, t, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, 
     p = gam
     n = dn = dp = 0.0
     for k in range(d):
-        rho_i, pp, phi, dr, dpp, dph = _printed_terms(i, k, t, x_rec, t_rec, u, offsets, center,
-                                                      n_i, s_now, s_rho, s_phi, m_now, m_rho,
-                                                      m_phi, on_x)
-        beta = vp[i, 3 + k] if on_x else vp[i, 3]
+        m_now, m_rho, m_phi = mags  # summed over the axes (a bound for each)
+        if on_x:
+            own = x_rec[i, k] + u[i, k] * (t - t_rec[i])
+            ref = 0.0
+            phi = s_phi[k] + n_i * x_rec[i, k]
+            beta = vp[i, 3 + k]
+        else:
+            own = error_at(i, k, t, x_rec, t_rec, u, offsets, center)
+            ref = abs(offsets[i, k] + center[k])
+            phi = s_phi[k] + n_i * x_rec[i, k] - n_i * (offsets[i, k] + center[k])
+            beta = vp[i, 3]
+        rho_i = -(n_i * own - s_now[k])
+        pp = -n_i * rho_i + s_rho[k]
+        dr = NOISE_UNIT * (n_i * (abs(x_rec[i, k]) + abs(u[i, k] * (t - t_rec[i])) + ref) + m_now)
+        dpp = n_i * dr + NOISE_UNIT * m_rho
+        dph = NOISE_UNIT * (m_phi + n_i * abs(x_rec[i, k]) + n_i * ref)
         a = rho_i * tau
         y = pp * tau + phi
         p += a * a
@@ -152,8 +143,8 @@ def paper43_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat
     n_i = vp[i, 1]
     a = vp[i, 2]
     beta = vp[i, 3]
-    s_now, s_rho, s_phi, g2, s_g, m_now, m_rho, m_phi = _neighbour_sums(
-        i, t, K, indptr, indices, t_rec, x_rec, u, offsets, center, ff, False, d)
+    s_now, s_rho, s_phi, g2, s_g, mags = _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec,
+                                                         u, offsets, center, ff, False, d)
     aa = 0.0
     bb = 0.0
     cc = 0.0
@@ -168,8 +159,8 @@ def paper43_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat
     gam = gp[1] / (2.0 * n_i) / (2.0 * a) * g2
     cc += gam
     xi = first_crossing(aa, bb, cc)
-    bad = _printed_breach(i, t, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, s_rho,
-                          s_phi, m_now, m_rho, m_phi, gam, False)
+    bad = _printed_breach(i, t, K, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, s_rho,
+                          s_phi, mags, gam, False)
     return report(xi, bad)
 
 
@@ -183,8 +174,8 @@ def paper49_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat
         return wake_time(z, dz, vp[i, 0])
     d = x_rec.shape[1]
     n_i = vp[i, 1]
-    s_now, s_rho, s_phi, g2, s_g, m_now, m_rho, m_phi = _neighbour_sums(
-        i, t, K, indptr, indices, t_rec, x_rec, u, offsets, center, ff, True, d)
+    s_now, s_rho, s_phi, g2, s_g, mags = _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec,
+                                                         u, offsets, center, ff, True, d)
     aa = 0.0
     bb = 0.0
     cc = 0.0
@@ -201,8 +192,8 @@ def paper49_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat
         cc += -beta * phi * phi + g
         gam += g
     xi = first_crossing(aa, bb, cc)
-    bad = _printed_breach(i, t, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, s_rho,
-                          s_phi, m_now, m_rho, m_phi, gam, True)
+    bad = _printed_breach(i, t, K, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, s_rho,
+                          s_phi, mags, gam, True)
     return report(xi, bad)
 
 
