@@ -324,8 +324,8 @@ class TriggerCertificate(ResultRecord):
         return cls(verdict=verdict, **vals, report=report)
 
     def summary(self) -> dict:
-        """Scalars: verdict, claim, certified rates, tau_max, Monte Carlo counts and worst
-        observed rates, the counterexample, the total time."""
+        """Scalars: verdict, claim, each part's verdict, certified rates, tau_max, Monte Carlo
+        counts and worst observed rates, the counterexample, the total time."""
         mc = self.monte_carlo or {}
         proof = self.proof or {}
         sf = self.schedule_fact or {}
@@ -333,6 +333,7 @@ class TriggerCertificate(ResultRecord):
         worst = mc.get("worst_rate") or {}
         return _plain({
             "verdict": self.verdict, "claim": self.claim.get("claim"),
+            **{f"{k}_verdict": p.get("verdict") for k, p in (self.parts or {}).items()},
             "subject": self.claim.get("subject"),
             "certified_rate": proof.get("decay_rate"),
             "min_interval": (proof.get("min_interval") or {}).get("value"),

@@ -490,7 +490,13 @@ def _part_audit_data(state, rule):
     from ._accumulation import detector_params
 
     loop = LoopData.from_state(state)
-    parts = rule.part_data(loop, state.claimed_lyapunov(0.0))
+
+    def v0():  # V(0) = 1/2 sum_axes e^T M e of the initial positions (rounded up)
+        e = state.errors(0.0)
+        v = 0.5 * sum(float(e[:, k] @ (m @ e[:, k])) for k, m in enumerate(state.matrices))
+        return max(v, 0.0) * (1.0 + 1e-9)
+
+    parts = rule.part_data(loop, v0)
     return parts, detector_params(state.gain, float(loop.row_sum.max()))
 
 

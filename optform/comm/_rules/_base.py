@@ -235,7 +235,11 @@ class LoopData:
 
     @classmethod
     def from_state(cls, state) -> LoopData:
-        return cls(tuple(state.matrices), state.gain)
+        """The closed loop of an engine state (built once per state, then cached on it)."""
+        cached = state.__dict__.get("_loop_data")
+        if cached is None:
+            cached = state.__dict__["_loop_data"] = cls(tuple(state.matrices), state.gain)
+        return cached
 
     @property
     def n(self) -> int:
@@ -398,12 +402,16 @@ class TriggerRule(SampledModel):
         (the base): ``V' <= 0``."""
         return np.zeros(loop.n)
 
-    def part_data(self, loop: LoopData, v0: float) -> dict:
+    def part_data(self, loop: LoopData, v0) -> dict:
         """What the event loops audit, per part of :meth:`guarantee`: ``kinds`` (the
         parts claimed), ``slack``, ``radius``, ``h_min``, ``travel`` (``(N,)`` each; no
-        bound where the part is not claimed) and ``monotone_w``."""
+        bound where the part is not claimed) and ``monotone_w``. ``v0`` is ``V(0)`` or a
+        function that returns it (called only for a rule whose minimum interval needs it)."""
         kinds = self.guarantee().kinds
         n = loop.n
+        if callable(v0) and "min_interval" in kinds and (
+                type(self).minimum_interval is not TriggerRule.minimum_interval):
+            v0 = v0()
 
         def arr(fn, *a):
             return np.broadcast_to(np.asarray(fn(loop, *a), dtype=float).reshape(-1),
@@ -411,7 +419,7 @@ class TriggerRule(SampledModel):
 
         radius = arr(self.ball_radius) if "ball" in kinds else np.full(n, np.inf)
         if "min_interval" in kinds:
-            h_min = arr(self.minimum_interval, float(v0))
+            h_min = arr(self.minimum_interval, 0.0 if callable(v0) else float(v0))
             h_min = np.where(np.isfinite(h_min) & (h_min > 0), h_min, 0.0)
             travel = arr(self.minimum_travel)
         else:
@@ -468,8 +476,9 @@ class TriggerRule(SampledModel):
         cache = state.__dict__.setdefault("_rule_cache", {})
         key = id(self)
         if key not in cache:
-            data = self.constants(LoopData.from_state(state), state)
-            lo, hi = self.clamp.resolve(state.n, LoopData.from_state(state).diag, state.gain)
+            loop = LoopData.from_state(state)
+            data = self.constants(loop, state)
+            lo, hi = self.clamp.resolve(state.n, loop.diag, state.gain)
             cache[key] = (data, lo, hi)
         return cache[key]
 
