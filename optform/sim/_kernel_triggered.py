@@ -511,16 +511,12 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
                 if stamp_b[v] == tag or s2 > speed[v]:
                     speed[v] = s2
         # ---- the ball of every idle vehicle whose z changes slope here
-        if ball_set:
-            for q in range(nz):
-                v = set_z[q]
-                if idle[v] or (stamp_r[v] == tag and was_idle[v]):
-                    a_ball = audit_ball(a_ball, v, t, indptr, indices, data, x_rec, t_rec, u,
-                                        offsets, center, radius[v])
-        elif do_ball and n_idle > 0:  # none was idle before: only updaters turned idle
-            for q in range(nr):
-                v = set_r[q]
-                if idle[v]:
+        if do_ball and (ball_set or n_idle > 0):
+            # with none idle before, only updaters can have turned idle here
+            m_b = nz if ball_set else nr
+            for q in range(m_b):
+                v = set_z[q] if ball_set else set_r[q]
+                if idle[v] or (ball_set and stamp_r[v] == tag and was_idle[v]):
                     a_ball = audit_ball(a_ball, v, t, indptr, indices, data, x_rec, t_rec, u,
                                         offsets, center, radius[v])
         # ---- V' just after
