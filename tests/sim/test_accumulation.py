@@ -62,11 +62,15 @@ def test_dfj_path4_stops_at_its_accumulation_point(engine, exact_path4):
 
 
 def test_dfj_with_default_a_stops_before_float64_breaks_its_condition():
-    """With a = 1/max r_i the run reaches clusters of ~1e-15 s near t = 0.33952 where
-    float64 cannot place the events (issue 21): it stops at the accumulation there."""
+    """With a = 1/max r_i (the Fig 11 set-up) the run used to step into clusters of
+    ~1e-15 s near t = 0.33952 where float64 cannot place the events (issue 21): it stops
+    at the accumulation point there, as the exact loop finds it."""
+    adj = [[0, 1, 0, 0], [1, 0, 1, 0], [0, 1, 0, 1], [0, 0, 1, 0]]
+    t_star = float(accumulation_point(dfj_events(adj, [0, 1, 3, 6], [0.25] * 4, 0.5, t_max=2),
+                                      2))
     res = optform.simulate(_path4(a=None), progress=False)
     acc = res.stats["accumulation"]
-    assert acc["vehicles"] == [2] and acc["time"] == pytest.approx(0.33952, abs=1e-5)
+    assert acc["vehicles"] == [2] and abs(acc["time"] - t_star) <= 1e-9 * t_star
     assert res.events.time.max() < acc["time"]
 
 

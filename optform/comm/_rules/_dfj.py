@@ -85,6 +85,7 @@ from ._base import (
 from ._kernels import (
     NOISE_UNIT,
     condition_breach,
+    condition_undecidable,
     crossing_tau,
     cubic_first_crossing,
     error_at,
@@ -184,7 +185,7 @@ def dfj_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zh
     bad = 0.0
     if t_hat[i] < t:  # a listener: tau = 0 ends its previous interval
         p, n, dp, dn = _dfj_sides(0.0, ev, v, me, z, dz, s, r, mu, band)
-        bad = condition_breach(p, n, dp, dn)
+        bad = condition_undecidable(p, n, dp, dn)
     tau = crossing_tau(t, xi)
     if tau > 0.0:
         p, n, dp, dn = _dfj_sides(tau, ev, v, me, z, dz, s, r, mu, band)
@@ -229,7 +230,7 @@ def dynamic_dfj_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e
     p, n, dp, dn = _dfj_sides(0.0, ev, v, me, z, dz, s, r, mu, band)
     bad = 0.0
     if t_hat[i] < t:  # a listener: tau = 0 ends its previous interval
-        bad = condition_breach(tk * p, eta + tk * n, tk * dp, tk * dn + NOISE_UNIT * eta)
+        bad = condition_undecidable(tk * p, eta + tk * n, tk * dp, tk * dn + NOISE_UNIT * eta)
     tau = crossing_tau(t, xi)
     if tau > 0.0:
         p1, n1, dp1, dn1 = _dfj_sides(tau, ev, v, me, z, dz, s, r, mu, band)

@@ -41,6 +41,7 @@ from ._kernels import (
     DEADBAND_HYSTERESIS,
     NOISE_UNIT,
     condition_breach,
+    condition_undecidable,
     crossing_tau,
     first_crossing,
     njit,
@@ -100,7 +101,7 @@ def drift_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, 
     bad = 0.0
     if t_hat[i] < t:  # not updated here: tau = 0 ends its previous interval
         p, n, dp, dn = _drift_sides(0.0, zh, z, dz, s, r, mu, lim, idle[i])
-        bad = condition_breach(p, n, dp, dn)
+        bad = condition_undecidable(p, n, dp, dn)
     tau = crossing_tau(t, xi)
     if tau > 0.0:
         p, n, dp, dn = _drift_sides(tau, zh, z, dz, s, r, mu, lim, idle[i])

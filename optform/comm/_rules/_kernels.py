@@ -21,9 +21,11 @@ a kernel that returns ``xi`` also evaluates its own condition directly at ``tau 
 at ``tau = (t + xi) - t`` (its crossing on the float64 time grid), as ``P <= N`` with
 ``P, N >= 0`` and first-order bounds ``dP, dN`` on their round-off (built from the
 magnitudes of every term, :data:`NOISE_UNIT`). When ``P + dP - max(N - dN, 0)`` exceeds
-``CONDITION_RTOL (P + N)`` (the condition is broken there, or float64 cannot decide it),
-it returns ``-1 - xi < 0`` instead of ``xi`` (:func:`report`); the event loops then stop
-the run at the current event (or, where tau_min holds that vehicle anyway, use ``xi``).
+``CONDITION_RTOL (P + N)`` (the condition is broken there, or float64 cannot decide it;
+at ``tau = 0`` only the latter, :func:`condition_undecidable`: a listener whose condition
+is clearly broken there triggers at once, which is the rule's own business), it returns
+``-1 - xi < 0`` instead of ``xi`` (:func:`report`); the event loops then stop the run at
+the current event (or, where tau_min holds that vehicle anyway, use ``xi``).
 A value computed as exactly zero carries no round-off (exact symmetric data stay
 decidable).
 """
@@ -46,7 +48,7 @@ except ImportError:  # pragma: no cover - numba is a core dependency
 __all__ = ["DEADBAND_HYSTERESIS", "schedule_many", "first_crossing", "cubic_first_crossing",
            "z_and_rate", "z_rate_size", "error_at", "wake_time", "piecewise_linear_crossing",
            "CONDITION_RTOL", "NOISE_UNIT", "condition_breach", "crossing_tau", "sq_noise",
-           "report", "reported_time"]
+           "report", "reported_time", "condition_undecidable"]
 
 #: an idle vehicle (dead band) wakes when ``|z_i|`` may exceed this times ``epsilon``
 DEADBAND_HYSTERESIS = 2.0
@@ -139,6 +141,19 @@ def condition_breach(p, n, dp, dn):
     if hi <= CONDITION_RTOL * scale or math.isnan(hi):
         return 0.0
     return hi / scale if scale > 0.0 else 1.0
+
+
+@njit(cache=True, nogil=True)
+def condition_undecidable(p, n, dp, dn):
+    """0.0 unless float64 cannot decide ``P <= N`` at a point: its round-off ``dP + dN``
+    exceeds ``|P - N|`` and ``CONDITION_RTOL (P + N)``; then that relative round-off. (At
+    the end of a listener's interval, where a clearly broken condition is the rule's own
+    business: it triggers at once.)"""
+    noise = dp + dn
+    scale = p + n
+    if noise < abs(p - n) or noise <= CONDITION_RTOL * scale:
+        return 0.0
+    return noise / scale if scale > 0.0 else 1.0
 
 
 @njit(cache=True, nogil=True)
