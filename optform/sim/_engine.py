@@ -222,6 +222,7 @@ def _run_reference(scenario, state, model, progress, max_rows=None):
     from ._vcheck import (
         ACC0,
         LYAPUNOV_CHECK_LIMIT,
+        NOISE,
         QMatrix,
         audit_ball,
         audit_dict,
@@ -269,7 +270,8 @@ def _run_reference(scenario, state, model, progress, max_rows=None):
     rule_lo = rule.prepare(state)[1] if rule is not None else np.zeros(n)
     do_ball = parts is not None and bool(np.isfinite(parts["radius"]).any())
     do_mini = parts is not None and bool((parts["h_min"] > 0).any() or (parts["travel"] > 0).any())
-    mono = {"slack": 0.0 if parts is None else float(parts["slack"][~state.idle].sum()),
+    mono = {"plain": parts is not None and not parts["monotone_w"] and not parts["slack"].any(),
+            "slack": 0.0 if parts is None else float(parts["slack"][~state.idle].sum()),
             "w": bool(parts and parts["monotone_w"]), "v0": -1.0, "int": 0.0, "t": 0.0}
     speed = np.zeros(n)
 
@@ -295,7 +297,12 @@ def _run_reference(scenario, state, model, progress, max_rows=None):
                 stats["lyapunov_first_increase"] = float(t)
         if first:
             mono["v0"] = float(v)
-        if parts is not None:
+        if parts is not None and mono["plain"]:  # the part is the V' test: its worst excess
+            c, b, f, w, _ = parts_acc[0]
+            ex = (vdot - NOISE * noise) / (state.gain * q.rmax * max(v, 1e-300))
+            parts_acc[0] = (c + 1.0, b + inc, f if f >= 0 or not inc else float(t), max(w, ex),
+                            -1.0)
+        elif parts is not None:
             parts_acc[0] = audit_monotone(
                 parts_acc[0], float(t), vdot, v, noise, state.gain, q.rmax, mono["slack"],
                 mono["w"], mono["v0"], mono["int"] + state.gain * mono["slack"] * (t - mono["t"]),
@@ -330,14 +337,16 @@ def _run_reference(scenario, state, model, progress, max_rows=None):
         state.apply_event(up, upd, t, from_broadcast=from_broadcast, deadband=deadband)
         last_row[upd] = t
         if parts is not None:
-            mono["slack"] = float(parts["slack"][~state.idle].sum())
-            spd = np.sqrt(np.sum((state.u[upd] - state.feedforward(t)) ** 2, axis=1))
-            speed[upd] = np.where(is_up, spd, np.maximum(speed[upd], spd))
+            if not mono["plain"] and np.any(state.idle[upd] != was_idle):
+                mono["slack"] = float(parts["slack"][~state.idle].sum())
+            if do_mini:
+                spd = np.sqrt(np.sum((state.u[upd] - state.feedforward(t)) ** 2, axis=1))
+                speed[upd] = np.where(is_up, spd, np.maximum(speed[upd], spd))
         with np.errstate(invalid="ignore"):
             ok = ((np.abs(state.x_rec[upd]) <= limit) & (np.abs(state.u[upd]) <= limit)).all(axis=1)
         if not ok.all():
             health["fail"] = (float(t), int(upd[np.flatnonzero(~ok)[0]]))
-        if do_ball and health["fail"] is None:
+        if do_ball and health["fail"] is None and (state.idle.any() or was_idle.any()):
             near = state.neighbour_union(upd)
             idle_pre = np.zeros(n, bool)
             idle_pre[upd] = was_idle
