@@ -388,10 +388,7 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
                 if first_inc < 0:
                     first_inc = t
             if mono_plain:  # the monotone part is the V' test itself: only its worst excess
-                m_chk += 1
-                ex = (vd - NOISE * noise) / (K * q_rmax * max(vv, 1e-300))
-                if ex > m_worst:
-                    m_worst = ex
+                m_chk, m_worst = _plain_note(m_chk, m_worst, vd, vv, noise, K, q_rmax)
             else:
                 a_mono = audit_monotone(a_mono, t, vd, vv, noise, K, q_rmax, slack_act, mono_w,
                                         v_start, w_int, inc)
@@ -530,10 +527,7 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
             if first:
                 v_start = vv
             if mono_plain:
-                m_chk += 1
-                ex = (vd - NOISE * noise) / (K * q_rmax * max(vv, 1e-300))
-                if ex > m_worst:
-                    m_worst = ex
+                m_chk, m_worst = _plain_note(m_chk, m_worst, vd, vv, noise, K, q_rmax)
             else:
                 a_mono = audit_monotone(a_mono, t, vd, vv, noise, K, q_rmax, slack_act, mono_w,
                                         v_start, w_int, inc)
@@ -648,10 +642,7 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
                 if first_inc < 0:
                     first_inc = t_end
             if mono_plain:
-                m_chk += 1
-                ex = (vd - NOISE * noise) / (K * q_rmax * max(vv, 1e-300))
-                if ex > m_worst:
-                    m_worst = ex
+                m_chk, m_worst = _plain_note(m_chk, m_worst, vd, vv, noise, K, q_rmax)
             else:
                 a_mono = audit_monotone(a_mono, t_end, vd, vv, noise, K, q_rmax, slack_act,
                                         mono_w, v_start, w_int + K * slack_act * (t_end - t_slack),
@@ -670,6 +661,13 @@ def _run_triggered(kernel, flags, horizon, K, indptr, indices, data, t_rec, x_re
     return (rows, o_time[:rows], o_veh[:rows], o_pos[:rows], o_vel[:rows], o_int[:rows],
             o_clamp[:rows], o_old[:rows], o_role[:rows], n_inc, first_inc, acc_cause, acc_time,
             acc_veh, status, st_time, st_veh, t_end)
+
+
+@njit(cache=True, nogil=True)
+def _plain_note(m_chk, m_worst, vd, vv, noise, K, rmax):
+    """One more check of a monotone part that is the V' test itself (no slack): the count
+    and the worst excess of :func:`optform.sim._vcheck.is_increase`'s test."""
+    return m_chk + 1, max(m_worst, (vd - NOISE * noise) / (K * rmax * max(vv, 1e-300)))
 
 
 # numba caches a function that takes a compiled function as an *argument* under a key
