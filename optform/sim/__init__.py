@@ -15,7 +15,7 @@ _MODULES = {
     "_scenario": ("Scenario", "load_scenario"),
     "_result": ("Result", "EventTable", "STATS_SCHEMA"),
     "_state": ("EngineState",),
-    "_vcheck": ("lyapunov_audit",),
+    "_vcheck": ("lyapunov_audit", "guarantee_audit"),
     "_precompile": ("precompile", "loops_cached"),
 }
 __getattr__, __dir__, __all__ = lazy_names(__name__, _MODULES, globals())

@@ -13,7 +13,7 @@ import optform
 from optform.analysis import TriggerCertificate, certify_trigger, scenario_to_toml
 from optform.analysis import _certify as certmod
 from optform.analysis._counterexample import replay
-from optform.comm import DFJ, Clamp, HubPromise, Relative
+from optform.comm import DFJ, Clamp, HubPromise, PaperRule, Relative
 from optform.errors import InvalidParameterError, ResultFileError, UnknownNameError
 from optform.graphs import Topology, named
 from optform.sim import lyapunov_audit
@@ -104,7 +104,27 @@ def test_hub_rule_is_certified_under_its_conditions():
     assert cert.verdict == "CERTIFIED"
     assert {"tau_min = 0", "M symmetric"} <= set(cert.claim["assumptions"])
     assert cert.proof["decay_rate"] <= cert.monte_carlo["worst_rate"]["rule"]
-    # with a dead band the rule proves a minimum interval, reported as certified
+    assert cert.parts["monotone"]["verdict"] == "CERTIFIED" and list(cert.parts) == ["monotone"]
+
+
+def test_hub_rule_with_dead_band_answers_for_each_part():
+    """Each part of the guarantee gets its own verdict and the overall one is the weakest:
+    the dead band's ball of HubPromise fails in runs (its idle back-off, issue 20), so the
+    certificate is REFUTED by it with a confirmed counterexample, while its monotone part
+    stays CERTIFIED."""
+    cert = certify_trigger(named("ring", 5), rule=HubPromise(epsilon=0.01), **FAST)
+    assert set(cert.parts) == {"monotone", "ball", "min_interval"}
+    assert cert.parts["monotone"]["verdict"] == "CERTIFIED"
+    assert cert.parts["ball"]["verdict"] == "REFUTED"
+    assert cert.verdict == "REFUTED" and cert.counterexample["part"] == "ball"
+    assert cert.counterexample["confirmed"] and cert.counterexample["audit_violations"] > 0
+    assert cert.counterexample["cause"] == "condition"
+    assert any("ball is REFUTED" in r and "contradicted" in r for r in cert.reasons)
+
+
+@pytest.mark.xfail(strict=True, reason="issue 20: HubPromise's idle back-off breaks its "
+                   "dead band's ball (fixed on the promise branch; this test then passes)")
+def test_hub_rule_with_dead_band_is_certified_with_its_minimum_interval():
     cert = certify_trigger(named("ring", 5), rule=HubPromise(epsilon=0.01), **FAST)
     assert cert.verdict == "CERTIFIED"
     assert cert.proof["min_interval"]["value"] > 0
@@ -123,18 +143,20 @@ def test_directed_graph_is_unknown_with_the_reason_not_an_exception():
     assert any("not symmetric" in r for r in cert.reasons)
 
 
-def test_a_proof_contradicted_by_the_engine_is_not_certified(monkeypatch):
+def test_a_violation_the_replay_does_not_confirm_is_not_certified(monkeypatch):
     real = certmod._mc_row
 
     def lying(sc, p_list, kind):
         row = real(sc, p_list, kind)
-        row["violated"] = True
+        row["parts"]["monotone"]["violations"] = 1
+        row["parts"]["monotone"]["first_violation"] = 0.5
         return row
 
     monkeypatch.setattr(certmod, "_mc_row", lying)
     cert = certify_trigger(PATH4, rule="dfj", trials=1, horizon=5.0, lmi=False)
     assert cert.verdict == "UNKNOWN"
-    assert any("contradicted" in r for r in cert.reasons)
+    assert cert.parts["monotone"]["verdict"] == "UNKNOWN"
+    assert any("did not confirm" in r for r in cert.reasons)
 
 
 def test_schedule_lmi_failure_is_reported_with_the_solver_status(monkeypatch):
@@ -268,3 +290,51 @@ def test_cli_exit_codes_and_help(tmp_path, capsys):
         assert word in text
     assert main(["certify", "--schedule", "periodic", *args]) == 2     # no --tau-max
     assert main(["certify", "--max-tau", *args]) == 2                  # no --schedule
+
+
+# ------------------------------------------------------------------ issue 21: causes, bad input
+def test_paper_rule_refutation_names_the_clamp_and_what_happens_without_it(tmp_path, capsys):
+    """``optform certify --rule paper --topology path --n 4``: V really rises in the
+    counterexample, but tau_min = "auto" held most of its events, so what is refuted is the
+    condition with its clamp; the same start without tau_min reaches an accumulation of
+    events first (t* near 0.2705 s) with no increase of V before it."""
+    from optform.cli import main
+
+    assert main(["certify", "--rule", "paper", "--topology", "path", "--n", "4", "--out",
+                 str(tmp_path)]) == 1
+    text = capsys.readouterr().out
+    assert "cause: clamp" in text and "without tau_min" in text
+    cert = TriggerCertificate.load(tmp_path / "certify_path4_paper.json")
+    cex = cert.counterexample
+    assert cert.verdict == "REFUTED" and cex["confirmed"] and cex["cause"] == "clamp"
+    assert cex["held_by_clamp"] > 0.9
+    wc = cex["without_clamp"]
+    assert wc["outcome"] == "accumulation" and wc["first_violation"] is None
+    assert wc["accumulation"]["time"] == pytest.approx(0.27054, abs=1e-4)
+    # replay the counterexample file: the engine's own counts agree
+    sc = optform.load_scenario(cex["path"])
+    res = optform.simulate(sc, progress=False)
+    held = np.mean(res.events.clamp[res.events.time > 0] == 1)
+    assert held == pytest.approx(cex["held_by_clamp"])
+    free = sc.replace(communication=PaperRule(clamp=Clamp(0.0, "auto")))
+    assert optform.simulate(free, progress=False).stats["accumulation"]["time"] == \
+        wc["accumulation"]["time"]
+    assert any("tau_min held" in r and "accumulation" in r for r in cert.reasons)
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(kind="individual", tau_min=0.5), r"tau_min=0.5 is above tau_max\[0\] = 0.1"),
+    (dict(kind="periodic", tau_min=0.2), r"tau_min=0.2 is above the period tau_max = 0.1"),
+    (dict(kind="individual", tau_min=-1.0), "tau_min=-1.0 is invalid"),
+    (dict(kind="individual", tau_min=[0.0, 0.0, 0.2, 0.0]), r"tau_max\[2\]"),
+])
+def test_certify_schedule_refuses_an_empty_interval(kw, match):
+    from optform.analysis import certify_schedule
+
+    with pytest.raises(InvalidParameterError, match=match):
+        certify_schedule(named("ring", 4), 0.1, trials=1, **kw)
+
+
+def test_certify_trigger_refuses_tau_min_above_its_auto_tau_max():
+    with pytest.raises(InvalidParameterError, match="tau_min=0.9 > tau_max=0.495"):
+        certify_trigger(named("ring", 4), rule="relative", tau_min=0.9, trials=1)

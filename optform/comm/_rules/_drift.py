@@ -18,7 +18,7 @@ squared-rooted here); it is sound but it is not DFJ's condition. Without a dead 
 Zeno-free: a vehicle with ``zhat_i = 0`` (or ``z_i`` near zero while its
 neighbours move) must update again at once, so six vehicles on a ring from
 ``x0 = 0, 1, ..., 5`` stop at an accumulation of events at t = 0.44 s (the engine
-detects it, ``stats["deadlock"]``); with ``epsilon = 0.01`` the same run reaches
+detects it, ``stats["accumulation"]``); with ``epsilon = 0.01`` the same run reaches
 25 s with 204 surfacings and the guarantee names a minimum interval.
 
 :class:`Relative` uses the same condition without listening (only the
@@ -37,30 +37,76 @@ import numpy as np
 
 from ._base import Condition, Guarantee, LoopData, QuadraticCondition, RuleData, TriggerRule
 from ._clamp import Clamp
-from ._kernels import first_crossing, njit, wake_time, z_and_rate
+from ._kernels import (
+    DEADBAND_HYSTERESIS,
+    NOISE_UNIT,
+    condition_breach,
+    condition_undecidable,
+    crossing_tau,
+    first_crossing,
+    njit,
+    report,
+    sq_noise,
+    wake_time,
+    z_rate_size,
+)
 
 __all__ = ["ZDrift", "Relative"]
+
+
+@njit(cache=True, nogil=True)
+def _drift_sides(tau, zh, z, dz, s, r, mu, lim, idle):
+    """``(P, N, dP, dN)`` of ``|zhat_i - z_i|^2 <= mu |z_i|^2`` (active) or of
+    ``|z_i|^2 <= lim^2`` (idle) at ``tau`` (:mod:`._kernels`)."""
+    y0 = z[0] + dz[0] * tau
+    y1 = z[1] + dz[1] * tau
+    y2 = z[2] + dz[2] * tau
+    d0 = NOISE_UNIT * (s[0] + r[0] * tau)
+    d1 = NOISE_UNIT * (s[1] + r[1] * tau)
+    d2 = NOISE_UNIT * (s[2] + r[2] * tau)
+    zz = y0 * y0 + y1 * y1 + y2 * y2
+    dzz = sq_noise(y0, y1, y2, d0, d1, d2)
+    if idle:
+        return zz, lim * lim, dzz, 0.0
+    w0 = zh[0] - y0
+    w1 = zh[1] - y1
+    w2 = zh[2] - y2
+    return w0 * w0 + w1 * w1 + w2 * w2, mu * zz, sq_noise(w0, w1, w2, d0, d1, d2), mu * dzz
 
 
 @njit(cache=True, nogil=True)
 def drift_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zhat, idle,
                  next_t, extra, offsets, center, ff, vp, gp):
     """First time ``|zhat_i - z_i(t + xi)|^2 > mu |z_i(t + xi)|^2`` (``mu = sigma^2``),
-    ``z_i`` predicted linearly with the held velocities."""
-    z, dz = z_and_rate(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, ff)
-    if idle[i]:
-        return wake_time(z, dz, vp[i, 0])
+    ``z_i`` predicted linearly with the held velocities; checked at ``tau = 0`` and at the
+    crossing (:mod:`._kernels`)."""
+    z, dz, s, r = z_rate_size(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, ff)
     mu = vp[i, 1]
-    d = x_rec.shape[1]
-    a = 0.0
-    b = 0.0
-    c = 0.0
-    for k in range(d):
-        w = zhat[i, k] - z[k]
-        a += (1.0 - mu) * dz[k] * dz[k]
-        b += -2.0 * (w * dz[k] + mu * z[k] * dz[k])
-        c += w * w - mu * z[k] * z[k]
-    return first_crossing(a, b, c)
+    lim = DEADBAND_HYSTERESIS * vp[i, 0]
+    zh = (zhat[i, 0], zhat[i, 1] if zhat.shape[1] > 1 else 0.0,
+          zhat[i, 2] if zhat.shape[1] > 2 else 0.0)
+    if idle[i]:
+        xi = wake_time(z, dz, vp[i, 0])
+    else:
+        d = x_rec.shape[1]
+        a = 0.0
+        b = 0.0
+        c = 0.0
+        for k in range(d):
+            w = zhat[i, k] - z[k]
+            a += (1.0 - mu) * dz[k] * dz[k]
+            b += -2.0 * (w * dz[k] + mu * z[k] * dz[k])
+            c += w * w - mu * z[k] * z[k]
+        xi = first_crossing(a, b, c)
+    bad = 0.0
+    if t_hat[i] < t:  # not updated here: tau = 0 ends its previous interval
+        p, n, dp, dn = _drift_sides(0.0, zh, z, dz, s, r, mu, lim, idle[i])
+        bad = condition_undecidable(p, n, dp, dn)
+    tau = crossing_tau(t, xi)
+    if tau > 0.0:
+        p, n, dp, dn = _drift_sides(tau, zh, z, dz, s, r, mu, lim, idle[i])
+        bad = max(bad, condition_breach(p, n, dp, dn))
+    return report(xi, bad)
 
 
 @dataclass(frozen=True)
@@ -114,6 +160,20 @@ class ZDrift(TriggerRule):
                           "active vehicle keeps |z_i| >= |zhat_i| / (1 + sigma) > epsilon / (1 + "
                           "sigma)" if self.epsilon else None),
             proven=True)
+
+    def ball_radius(self, loop: LoopData) -> np.ndarray:
+        """``2 epsilon_i`` (``DEADBAND_HYSTERESIS epsilon_i``; inf without a dead band): an
+        idle vehicle wakes, listening, before its exactly predicted ``|z_i|`` exceeds it."""
+        eps = self._epsilon(loop.n)
+        return np.where(eps > 0, DEADBAND_HYSTERESIS * eps, np.inf)
+
+    def minimum_interval(self, loop: LoopData, v0: float) -> np.ndarray:
+        """``sigma epsilon_i / ((1 + sigma) K r_i Z)``, ``Z = sqrt(2 r_max v0)`` (s)."""
+        eps = self._epsilon(loop.n)
+        z = np.sqrt(2.0 * float(loop.row_sum.max()) * max(float(v0), 0.0))
+        if z == 0:
+            return np.zeros(loop.n)
+        return self.sigma * eps / ((1.0 + self.sigma) * loop.gain * loop.row_sum * z)
 
 
 @dataclass(frozen=True)

@@ -66,7 +66,8 @@ fast, so intervals cluster after neighbours' surfacings.
 
 Without a dead band no minimum interval is proven, and runs do reach an
 accumulation of events: six vehicles on a ring from ``x0 = 0, 1, ..., 5`` stop at
-t = 0.44 s after 1098 surfacings (the engine detects it, ``stats["deadlock"]``);
+t* = 0.44 s, intervals halving, after 94 surfacings (the engine detects it and stops
+there, ``stats["accumulation"]``);
 with ``epsilon = 0.01`` the same run reaches 25 s with 569. Use a dead band.
 """
 
@@ -86,7 +87,15 @@ from ._base import (
     RuleData,
     TriggerRule,
 )
-from ._kernels import njit, piecewise_linear_crossing, z_and_rate
+from ._kernels import (
+    NOISE_UNIT,
+    condition_breach,
+    crossing_tau,
+    njit,
+    piecewise_linear_crossing,
+    report,
+    z_rate_size,
+)
 
 #: factor by which consecutive idle wake-ups of a vehicle are spaced out
 IDLE_BACKOFF = 2.0
@@ -120,7 +129,8 @@ def hub_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zh
     sigma = gp[1]
     big_z = math.sqrt(2.0 * gp[2] * max(gp[0], 0.0))
     d = x_rec.shape[1]
-    z, dz = z_and_rate(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, ff)
+    z, dz, zs, zr = z_rate_size(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center,
+                                ff)
     g0 = math.sqrt(dz[0] * dz[0] + dz[1] * dz[1] + dz[2] * dz[2])
     zh = 0.0
     off = 0.0
@@ -187,6 +197,13 @@ def hub_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zh
     if target <= 0.0:
         return 0.0
     xi = piecewise_linear_crossing(offset, g0, pos, dsl, nbk, target)
+    # the condition's check (optform.comm._rules._kernels): at the crossing the bound
+    # |z_i - zhat_i| <= G_i = target must exceed the round-off of z_i
+    tau = crossing_tau(t, xi)
+    bad = 0.0
+    if tau > 0.0:
+        bad = condition_breach(target, target, NOISE_UNIT * (zs[0] + zs[1] + zs[2] + (
+            zr[0] + zr[1] + zr[2]) * tau), 0.0)
     if idle[i]:
         # consecutive idle wakes back off (extra[i, 0] counts them): an idle vehicle adds
         # nothing to V', so its wake time bears on the practical ball, not on the claim
@@ -194,7 +211,7 @@ def hub_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zh
         extra[i, 0] += 1.0
     else:
         extra[i, 0] = 0.0
-    return xi
+    return report(xi, bad)
 
 
 @dataclass(frozen=True)
@@ -242,6 +259,11 @@ class HubPromise(TriggerRule):
             return np.full(loop.n, np.inf)
         return min(self.sigma, DEADBAND_HYSTERESIS - 1.0) * eps / (
             3.0 * loop.gain * loop.row_sum * z)
+
+    def ball_radius(self, loop: LoopData) -> np.ndarray:
+        """``2 epsilon_i`` (inf without a dead band): the ball its guarantee states."""
+        eps = self._epsilon(loop.n)
+        return np.where(eps > 0, DEADBAND_HYSTERESIS * eps, np.inf)
 
     def guarantee(self) -> Guarantee:
         return Guarantee(

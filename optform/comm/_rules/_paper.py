@@ -18,10 +18,11 @@ bound after (31) is ``a < 2/(3 n_i)``, not ``2 n_i / 3``; (34) counts ``1/(2a)``
 twice; (40) has a sign error (``z_i(t_k + xi) = Phi_i + P_i xi`` with
 ``Phi_i = z_i(t_k)``); the ``gamma`` term does not depend on ``xi``, so the condition
 is often violated at ``xi = 0`` and without ``tau_min`` the rule re-triggers for
-ever (the engine reports a deadlock); and the prediction assumes no neighbour
-surfaces meanwhile, so ``V`` can increase. :class:`CorrectedRule` fixes the
-algebra (``Phi_i = z_i(t_k)``, ``P_i = z_i'``, the ``gamma`` term counted once,
-``a < 2/(3 n_i)``); the last two objections remain, so neither rule claims
+ever (the engine stops at that accumulation of events, ``stats["accumulation"]``);
+and the prediction assumes no neighbour surfaces meanwhile, so ``V`` can increase.
+:class:`CorrectedRule` fixes the algebra (``Phi_i = z_i(t_k)``, ``P_i = z_i'``, the
+``gamma`` term counted once, ``a < 2/(3 n_i)``); the last two objections remain, so
+neither rule claims
 anything: both are measured, and both default to the clamp
 ``Clamp("auto", "auto")`` on which their convergence rests.
 """
@@ -36,7 +37,18 @@ from ..._validation import check_positive, describe
 from ...errors import InvalidParameterError
 from ._base import Condition, Guarantee, LoopData, RuleData, TriggerRule
 from ._clamp import Clamp
-from ._kernels import error_at, first_crossing, njit, wake_time, z_and_rate
+from ._kernels import (
+    NOISE_UNIT,
+    condition_breach,
+    crossing_tau,
+    error_at,
+    first_crossing,
+    njit,
+    report,
+    wake_time,
+    z_and_rate,
+    z_rate_size,
+)
 
 __all__ = ["PaperRule", "CorrectedRule"]
 
@@ -47,12 +59,14 @@ _SOURCE = "[P] 4.3 eq 43 (consensus) and 4.4 eq 49 (weighted formation law), as 
 def _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec, u, offsets, center, ff, on_x, d):
     """Sums over the neighbours ``j != i`` used by eqs 40-43 (triples): ``sum now_j``,
     ``sum rho_j``, ``sum (rho_j age_j - rec_j)``, ``sum |gamma_j|^2`` and, per axis,
-    ``sum 2 (v_j age_j)^2``."""
+    ``sum 2 (v_j age_j)^2``; then, summed over the axes, the magnitude sums that bound the
+    round-off of the first three (:mod:`._kernels`)."""
     s_now = [0.0, 0.0, 0.0]
     s_rho = [0.0, 0.0, 0.0]
     s_phi = [0.0, 0.0, 0.0]
     s_g = [0.0, 0.0, 0.0]
     g2 = 0.0
+    m_now = m_rho = m_phi = 0.0
     for p in range(indptr[i], indptr[i + 1]):
         j = indices[p]
         if j == i:
@@ -63,16 +77,59 @@ def _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec, u, offsets, center, 
             if on_x:
                 now = x_rec[j, k] + u[j, k] * (t - t_rec[j])
                 rec = x_rec[j, k]
+                ref = 0.0
             else:
                 now = error_at(j, k, t, x_rec, t_rec, u, offsets, center)
                 rec = x_rec[j, k] - (offsets[j, k] + center[k])
+                ref = abs(offsets[j, k] + center[k])
             s_now[k] += now
             s_rho[k] += vel / K
             s_phi[k] += vel / K * age - rec
             g = vel * age
             g2 += g * g
             s_g[k] += 2.0 * g * g
-    return s_now, s_rho, s_phi, g2, s_g
+            m_now += abs(x_rec[j, k]) + abs(u[j, k] * age) + ref
+            m_rho += abs(u[j, k]) + abs(ff[k])
+            m_phi += abs(vel / K * age) + abs(x_rec[j, k]) + ref
+    return s_now, s_rho, s_phi, g2, s_g, (m_now, m_rho / K, m_phi)
+
+
+@njit(cache=True, nogil=True)
+def _printed_breach(i, t, K, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, s_rho, s_phi,
+                    mags, gam, on_x):
+    """The check of :mod:`._kernels` for eqs 43/49, ``|rho xi|^2 + gamma <= sum_k beta_k
+    (P_k xi + Phi_k)^2``, at the crossing (the kernels run only for a vehicle that has just
+    surfaced: at ``tau = 0`` the condition is the rule's fresh decision)."""
+    d = x_rec.shape[1]
+    tau = crossing_tau(t, xi)
+    if not tau > 0.0:
+        return 0.0
+    p = gam
+    n = dn = dp = 0.0
+    for k in range(d):
+        m_now, m_rho, m_phi = mags  # summed over the axes (a bound for each)
+        if on_x:
+            own = x_rec[i, k] + u[i, k] * (t - t_rec[i])
+            ref = 0.0
+            phi = s_phi[k] + n_i * x_rec[i, k]
+            beta = vp[i, 3 + k]
+        else:
+            own = error_at(i, k, t, x_rec, t_rec, u, offsets, center)
+            ref = abs(offsets[i, k] + center[k])
+            phi = s_phi[k] + n_i * x_rec[i, k] - n_i * (offsets[i, k] + center[k])
+            beta = vp[i, 3]
+        rho_i = -(n_i * own - s_now[k])
+        pp = -n_i * rho_i + s_rho[k]
+        dr = NOISE_UNIT * (n_i * (abs(x_rec[i, k]) + abs(u[i, k] * (t - t_rec[i])) + ref) + m_now)
+        dpp = n_i * dr + NOISE_UNIT * m_rho
+        dph = NOISE_UNIT * (m_phi + n_i * abs(x_rec[i, k]) + n_i * ref)
+        a = rho_i * tau
+        y = pp * tau + phi
+        p += a * a
+        n += beta * y * y
+        dp += 2.0 * abs(a) * dr * tau
+        dn += beta * 2.0 * abs(y) * (dpp * tau + dph)
+    return condition_breach(p, n, dp + NOISE_UNIT * gam, dn)
 
 
 @njit(cache=True, nogil=True)
@@ -86,8 +143,8 @@ def paper43_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat
     n_i = vp[i, 1]
     a = vp[i, 2]
     beta = vp[i, 3]
-    s_now, s_rho, s_phi, g2, s_g = _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec, u,
-                                                   offsets, center, ff, False, d)
+    s_now, s_rho, s_phi, g2, s_g, mags = _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec,
+                                                         u, offsets, center, ff, False, d)
     aa = 0.0
     bb = 0.0
     cc = 0.0
@@ -99,8 +156,12 @@ def paper43_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat
         aa += rho_i * rho_i - beta * pp * pp
         bb += -2.0 * beta * pp * phi
         cc += -beta * phi * phi
-    cc += gp[1] / (2.0 * n_i) / (2.0 * a) * g2
-    return first_crossing(aa, bb, cc)
+    gam = gp[1] / (2.0 * n_i) / (2.0 * a) * g2
+    cc += gam
+    xi = first_crossing(aa, bb, cc)
+    bad = _printed_breach(i, t, K, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, s_rho,
+                          s_phi, mags, gam, False)
+    return report(xi, bad)
 
 
 @njit(cache=True, nogil=True)
@@ -113,11 +174,12 @@ def paper49_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat
         return wake_time(z, dz, vp[i, 0])
     d = x_rec.shape[1]
     n_i = vp[i, 1]
-    s_now, s_rho, s_phi, g2, s_g = _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec, u,
-                                                   offsets, center, ff, True, d)
+    s_now, s_rho, s_phi, g2, s_g, mags = _neighbour_sums(i, t, K, indptr, indices, t_rec, x_rec,
+                                                         u, offsets, center, ff, True, d)
     aa = 0.0
     bb = 0.0
     cc = 0.0
+    gam = 0.0
     for k in range(d):
         own = x_rec[i, k] + u[i, k] * (t - t_rec[i])
         rho_i = -(n_i * own - s_now[k])
@@ -126,15 +188,21 @@ def paper49_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat
         beta = vp[i, 3 + k]
         aa += rho_i * rho_i - beta * pp * pp
         bb += -2.0 * beta * pp * phi
-        cc += -beta * phi * phi + gp[1] / vp[i, 6 + k] * s_g[k]
-    return first_crossing(aa, bb, cc)
+        g = gp[1] / vp[i, 6 + k] * s_g[k]
+        cc += -beta * phi * phi + g
+        gam += g
+    xi = first_crossing(aa, bb, cc)
+    bad = _printed_breach(i, t, K, xi, x_rec, t_rec, u, offsets, center, vp, n_i, s_now, s_rho,
+                          s_phi, mags, gam, True)
+    return report(xi, bad)
 
 
 @njit(cache=True, nogil=True)
 def corrected_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_hat, zhat, idle,
                      next_t, extra, offsets, center, ff, vp, gp):
-    """Eq 43 with the algebra fixed; ``vp[i] = (epsilon, n_i, a_i, beta_i)``."""
-    z, dz = z_and_rate(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, ff)
+    """Eq 43 with the algebra fixed; ``vp[i] = (epsilon, n_i, a_i, beta_i)``; checked at
+    ``tau = 0`` and at the crossing (:mod:`._kernels`)."""
+    z, dz, s, r = z_rate_size(i, t, indptr, indices, data, x_rec, t_rec, u, offsets, center, ff)
     if idle[i]:
         return wake_time(z, dz, vp[i, 0])
     d = x_rec.shape[1]
@@ -152,13 +220,30 @@ def corrected_kernel(i, t, K, indptr, indices, data, t_rec, x_rec, u, t_hat, e_h
     aa = 0.0
     bb = 0.0
     cc = 0.0
+    vv = 0.0
     for k in range(d):
         v = u[i, k] - ff[k]
+        vv += v * v
         aa += v * v - beta * dz[k] * dz[k]
         bb += -2.0 * beta * zhat[i, k] * dz[k]
         cc += -beta * zhat[i, k] * zhat[i, k]
-    cc += gp[1] / (2.0 * n_i) * g2
-    return first_crossing(aa, bb, cc)
+    gam = gp[1] / (2.0 * n_i) * g2
+    cc += gam
+    xi = first_crossing(aa, bb, cc)
+    # at the crossing: |v xi|^2 + gamma <= beta |zhat + z' xi|^2 (zhat and v are stored,
+    # z' has round-off; run only at the vehicle's own surfacing)
+    bad = 0.0
+    tau = crossing_tau(t, xi)
+    if tau > 0.0:
+        n = 0.0
+        dn = 0.0
+        for k in range(d):
+            y = zhat[i, k] + dz[k] * tau
+            n += beta * y * y
+            dn += beta * 2.0 * abs(y) * NOISE_UNIT * r[k] * tau
+        p = vv * tau * tau + gam
+        bad = condition_breach(p, n, NOISE_UNIT * p, dn)
+    return report(xi, bad)
 
 
 def _eq49_constants(state, nbrs, a, sigma):
@@ -191,7 +276,8 @@ class PaperRule(TriggerRule):
         ``a > 0`` is accepted, as printed.
     clamp : Clamp
         Default ``Clamp("auto", "auto")``: ``tau_max_i = 0.99/(K M_ii)``,
-        ``tau_min = 0.01 tau_max_i`` (without it the rule deadlocks).
+        ``tau_min = 0.01 tau_max_i`` (without it the rule re-triggers at once for ever:
+        an accumulation of events, where the engine stops).
     """
 
     equation: int = 43
