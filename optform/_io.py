@@ -1,19 +1,25 @@
-"""Plain-data conversions and file reading shared by results, scenarios, sweeps and the CLI."""
+"""Plain-data conversions, the one JSON encoder, and file reading shared by results,
+scenarios, sweeps, studies and the CLI.
+
+Importing this module costs the standard library only: the command line's parser and
+its error documents use it (:mod:`optform.cli`), and numpy is looked up only where a
+numpy value may exist (:func:`_numpy`).
+"""
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
 import stat
+import sys
 import tomllib
 from pathlib import Path
 
-import numpy as np
-
 from .errors import InvalidParameterError, ScenarioError
 
-__all__ = ["to_plain", "json_default", "json_ready", "restore_nonfinite", "NONFINITE",
+__all__ = ["to_plain", "json_default", "json_ready", "to_json", "restore_nonfinite", "NONFINITE",
            "read_toml", "read_text", "read_json", "read_bytes", "check_regular", "open_regular",
            "parse_toml",
            "parse_json", "check_structure", "decode_text", "line_column", "with_position",
@@ -25,6 +31,13 @@ __all__ = ["to_plain", "json_default", "json_ready", "restore_nonfinite", "NONFI
 NONFINITE = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
 
 
+def _numpy():
+    """numpy if it is imported, else None: no numpy value exists before numpy is
+    imported, so the conversions below need it only then (and importing this module
+    stays light)."""
+    return sys.modules.get("numpy")
+
+
 def to_plain(obj):
     """Recursively turn numpy arrays and scalars into plain Python (lists, int,
     float, bool); dict keys become strings. Other objects are returned as they are."""
@@ -32,6 +45,9 @@ def to_plain(obj):
         return {str(k): to_plain(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
         return [to_plain(v) for v in obj]
+    np = _numpy()
+    if np is None:
+        return obj
     if isinstance(obj, np.ndarray):
         return to_plain(obj.tolist())
     if isinstance(obj, np.bool_):
@@ -72,10 +88,12 @@ def json_ready(obj, where: list | None = None, _at: tuple = ()):
     >>> paths
     [['a', 1], ['b']]
     """
-    if isinstance(obj, np.ndarray):
-        obj = obj.tolist()
-    elif isinstance(obj, np.generic):
-        obj = to_plain(obj)
+    np = _numpy()
+    if np is not None:
+        if isinstance(obj, np.ndarray):
+            obj = obj.tolist()
+        elif isinstance(obj, np.generic):
+            obj = to_plain(obj)
     if isinstance(obj, float):
         if math.isfinite(obj):
             return obj
@@ -87,6 +105,30 @@ def json_ready(obj, where: list | None = None, _at: tuple = ()):
     if isinstance(obj, list | tuple):
         return [json_ready(v, where, (*_at, i)) for i, v in enumerate(obj)]
     return obj
+
+
+def to_json(obj, indent: int | None = 2) -> str:
+    """``obj`` as one valid JSON document (RFC 8259): the one JSON encoder of optform,
+    shared by the results (:meth:`optform.results.ResultRecord.to_json`), every
+    ``--json`` output of the command line and the studies' ``.json`` files.
+
+    numpy arrays and scalars become plain Python, NaN and infinities the strings
+    ``"nan"``, ``"inf"`` and ``"-inf"`` (:func:`json_ready`; ``float()`` reads them
+    back), dictionary keys strings, and any other object its ``str`` (a path, say).
+
+    Parameters
+    ----------
+    obj : object
+        Dictionaries, lists, tuples, numpy values, plain values.
+    indent : int or None
+        As :func:`json.dumps` (None: one line).
+
+    Examples
+    --------
+    >>> print(to_json({"tau": float("inf"), "ok": True}, indent=None))
+    {"tau": "inf", "ok": true}
+    """
+    return json.dumps(json_ready(obj), indent=indent, allow_nan=False, default=str)
 
 
 def restore_nonfinite(obj, paths):
@@ -367,8 +409,6 @@ def parse_json(text: str, source: str, error=ScenarioError):
     """Parse JSON text strictly: :func:`check_structure` first, then ``json``; bare
     ``NaN`` and ``Infinity`` (not JSON) are refused; ``error`` naming ``source`` with the
     line and column."""
-    import json
-
     check_structure(text, source, "JSON", error)
 
     def constant(name):

@@ -14,6 +14,9 @@ Every result of optform (:class:`~optform.sim.Result`,
                            NaN and infinities as the strings ``"nan"``, ``"inf"``, ``"-inf"``
                            (the convention of every ``--json`` output,
                            :func:`optform._io.json_ready`)
+``to_json(indent=2)``      ``to_dict()`` as one JSON document, written by :func:`to_json`: the
+                           one JSON encoder of optform, which every ``--json`` output and
+                           every study's ``.json`` file use too
 ``summary()``              the headline numbers: a flat ``dict`` of scalars (int, float,
                            bool, str or None)
 ``plot(ax=None, **kw)``    a matplotlib picture of the result, drawn from its own data
@@ -100,12 +103,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ._io import json_ready, restore_nonfinite
+from ._io import json_ready, restore_nonfinite, to_json
 from ._validation import describe
 from .errors import InvalidParameterError, ResultFileError
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "ArraySpec", "ResultRecord", "axes_for", "frozen",
-           "load_result", "result_paths"]
+           "load_result", "result_paths", "to_json"]
 
 #: the ``format`` of every file optform writes for a result
 FORMAT = "optform"
@@ -576,8 +579,9 @@ class ResultRecord(ABC):
         return json_ready(_expand(self._record()))
 
     def to_json(self, indent: int | None = 2) -> str:
-        """:meth:`to_dict` as one valid JSON document (RFC 8259)."""
-        return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
+        """:meth:`to_dict` as one valid JSON document (RFC 8259), written by the one
+        encoder (:func:`optform.results.to_json`)."""
+        return to_json(self.to_dict(), indent=indent)
 
     def to_pandas(self, *args, **kwargs):
         """A ``pandas.DataFrame`` of the result's rows (pandas is optional).

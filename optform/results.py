@@ -10,7 +10,8 @@ from ._results import (  # noqa: F401
     frozen,
     load_result,
     result_paths,
+    to_json,
 )
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "ArraySpec", "ResultRecord", "frozen", "load_result",
-           "result_paths"]
+           "result_paths", "to_json"]

@@ -1,4 +1,4 @@
-"""Helpers shared by the studies: output folder, headless matplotlib, JSON numbers.
+"""Helpers shared by the studies: output folder, headless matplotlib, JSON files.
 
 Figures: vehicles are numbered 1..N in every label (see :mod:`optform.plot`);
 :func:`capture_figures` hands the figures a study draws to a caller (the figure
@@ -8,7 +8,6 @@ test) without running the study twice.
 from __future__ import annotations
 
 import contextlib
-import json
 from pathlib import Path
 
 import matplotlib
@@ -16,7 +15,8 @@ import matplotlib
 matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+
+from optform.results import to_json  # noqa: E402
 
 __all__ = ["plt", "prepare_out", "write_outputs", "capture_figures", "CONTROLLER_COLORS"]
 
@@ -62,25 +62,6 @@ def prepare_out(out_dir) -> Path:
     return out
 
 
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.floating):
-        v = float(obj)
-        return v if np.isfinite(v) else str(v)
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return str(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
-
-
 def write_outputs(name: str, out_dir, numbers: dict, fig=None) -> dict:
     """Write ``<name>.png`` (if ``fig``) and ``<name>.json`` into ``out_dir``.
 
@@ -97,5 +78,5 @@ def write_outputs(name: str, out_dir, numbers: dict, fig=None) -> dict:
         files["png"] = str(png)
     numbers = dict(numbers)
     numbers["files"] = files | {"json": str(out / f"{name}.json")}
-    (out / f"{name}.json").write_text(json.dumps(_jsonable(numbers), indent=2))
+    (out / f"{name}.json").write_text(to_json(numbers))
     return numbers

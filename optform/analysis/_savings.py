@@ -1438,14 +1438,11 @@ def _plain(obj):
 
 
 def _finite(obj):
-    """NaN and infinities as the strings "nan", "inf", "-inf" (the CLI's JSON convention)."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return "nan" if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
-    return obj
+    """NaN and infinities as the strings "nan", "inf", "-inf": the one JSON convention
+    (:func:`optform._io.json_ready`)."""
+    from .._io import json_ready
+
+    return json_ready(obj)
 
 
 # ====================================================================== the comparison
