@@ -13,7 +13,7 @@ Every result of optform (:class:`~optform.sim.Result`,
 ``to_dict()``              everything, JSON-ready: stable keys, arrays as (nested) lists,
                            NaN and infinities as the strings ``"nan"``, ``"inf"``, ``"-inf"``
                            (the convention of every ``--json`` output,
-                           :func:`optform._io.json_ready`)
+                           :func:`optform._json.json_ready`)
 ``to_json(indent=2)``      ``to_dict()`` as one JSON document, written by :func:`to_json`: the
                            one JSON encoder of optform, which every ``--json`` output and
                            every study's ``.json`` file use too
@@ -103,7 +103,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ._io import json_ready, restore_nonfinite, to_json
+from ._json import json_ready, restore_nonfinite, to_json
 from ._validation import describe
 from .errors import InvalidParameterError, ResultFileError
 

@@ -325,7 +325,7 @@ def test_nonfinite_encoding_is_exactly_invertible():
     from hypothesis import given, settings
     from hypothesis import strategies as st
 
-    from optform._io import json_ready, restore_nonfinite
+    from optform._json import json_ready, restore_nonfinite
 
     leaves = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
                        st.sampled_from([math.nan, math.inf, -math.inf]),

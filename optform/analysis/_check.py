@@ -48,7 +48,7 @@ class SideCheck:
 
     def to_dict(self) -> dict:
         """The fields, JSON-ready."""
-        from .._io import json_ready
+        from .._json import json_ready
 
         return json_ready({k: getattr(self, k) for k in self._TYPES})
 

@@ -1218,7 +1218,7 @@ class ScheduleComparison(ResultRecord):
     def _from_record(cls, record: dict, reader) -> ScheduleComparison:
         """Rebuild (without the Results), checking that the stored savings, fronts and
         headline follow from the stored rows."""
-        from .._io import json_ready
+        from .._json import json_ready
 
         rows = []
         for k, r in enumerate(reader.field(record, "rows", list)):
@@ -1432,15 +1432,15 @@ def _fmt(v, spec=".3g"):
 
 
 def _plain(obj):
-    from .._io import to_plain
+    from .._json import to_plain
 
     return to_plain(obj)
 
 
 def _finite(obj):
     """NaN and infinities as the strings "nan", "inf", "-inf": the one JSON convention
-    (:func:`optform._io.json_ready`)."""
-    from .._io import json_ready
+    (:func:`optform._json.json_ready`)."""
+    from .._json import json_ready
 
     return json_ready(obj)
 

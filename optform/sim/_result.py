@@ -177,7 +177,7 @@ class EventTable:
 
     def to_dict(self) -> dict:
         """Columns as plain lists (JSON-ready: NaN intervals as the string "nan")."""
-        from .._io import json_ready
+        from .._json import json_ready
 
         return json_ready({k: getattr(self, k) for k in self.COLUMNS})
 

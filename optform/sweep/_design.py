@@ -59,7 +59,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import json_default, read_toml, to_plain
+from .._io import read_toml
+from .._json import json_default, to_plain
 from .._limits import (  # defined where the CLI reads them
     DEFAULT_CASE_TIMEOUT,
     DEFAULT_MAX_CASES,

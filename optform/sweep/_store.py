@@ -46,7 +46,7 @@ import sqlite3
 import time
 from pathlib import Path
 
-from .._io import json_default
+from .._json import json_default
 from .._validation import check_bool, describe
 from ..errors import InvalidParameterError
 from ._errors import SweepDatabaseError
