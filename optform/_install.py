@@ -10,9 +10,7 @@ they are read-only, and no user waits for a compiler.
 
 from __future__ import annotations
 
-import json
 import os
-import sys
 import warnings
 from dataclasses import dataclass, field
 
@@ -49,7 +47,7 @@ from .sim._precompile import (
     short_spec,
 )
 
-__all__ = ["precompile_installation", "installation_jobs", "PrecompileReport", "cmd_precompile"]
+__all__ = ["precompile_installation", "installation_jobs", "PrecompileReport"]
 
 _ASSIGNMENT_MODULES = (_auction, _bottleneck, _certify, _dense, _normalize, _sparse)
 
@@ -222,36 +220,3 @@ def precompile_installation(workers: int | None = None) -> PrecompileReport:
     return PrecompileReport(jobs=len(jobs), compiled=compiled, failed=failed, wall=wall,
                             cpu=cpu, workers=n,
                             cache=_jit.cache_report(next(iter(CACHED_LOOPS.values()))))
-
-
-def _where(cache: dict) -> str:
-    where = cache.get("writes")
-    if not where:
-        return f"not cached: {cache.get('why', '')}"
-    if cache.get("kind") == "installation":  # one __pycache__ per package folder
-        where = os.path.join(os.path.dirname(os.path.dirname(where)), "**", "__pycache__")
-    else:  # numba's per-source-folder subfolders are under it
-        where = os.path.dirname(where)
-    return f"cache ({cache.get('kind')}): {where}" + (f"; {cache['why']}" if cache.get("why")
-                                                     else "")
-
-
-def cmd_precompile(args) -> int:
-    """``optform precompile``: :func:`precompile_installation`, reported on stdout.
-
-    Exit status 0 when every job ran and the code is cached; 1 when a job failed or no
-    folder could be written (the code then compiles on first use, in every process
-    without a cache).
-    """
-    report = precompile_installation(workers=args.workers)
-    if args.json:
-        print(json.dumps(report.to_dict(), indent=2))
-    else:
-        done = (f"compiled {report.compiled} function(s)" if report.compiled
-                else "nothing to compile: the cache held everything")
-        print(f"{done}; {report.jobs} short runs in {report.workers} process(es), "
-              f"{report.wall:.1f} s wall, {report.cpu:.1f} s of CPU")
-        print(_where(report.cache))
-    for line in report.failed:
-        print(f"optform precompile: failed: {line}", file=sys.stderr)
-    return 1 if report.failed or not report.cache.get("writes") else 0

@@ -1,7 +1,7 @@
 """Documented limits of optform that the light command-line parser shows in ``--help``.
 
 Standard library only: building the parser must not import numpy (see
-``optform._cli_args``). Each limit is defined here once and imported where it is enforced.
+``optform.cli._args``). Each limit is defined here once and imported where it is enforced.
 """
 
 #: Cases a design may have before :func:`optform.sweep.run` refuses it (override with

@@ -167,8 +167,8 @@ def test_certify_dense_limits():
 
 
 def test_exit_1_for_a_margins_disagreement_and_a_failed_study(tmp_path, monkeypatch, capsys):
-    import optform.cli as cli
     from optform.analysis import _check
+    from optform.cli import _study  # the study command's lookup of the studies
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(_check.MarginCheck, "agrees", property(lambda self: False))
@@ -180,7 +180,7 @@ def test_exit_1_for_a_margins_disagreement_and_a_failed_study(tmp_path, monkeypa
             raise InvalidParameterError("bad study")
         return {"ok": True}
 
-    monkeypatch.setattr(cli, "study_names", lambda: ["bad", "good"])
-    monkeypatch.setattr(cli, "run_study", run_study)
+    monkeypatch.setattr(_study, "study_names", lambda: ["bad", "good"])
+    monkeypatch.setattr(_study, "run_study", run_study)
     assert main(["study", "all", "--out", str(tmp_path / "s")]) == 1
     assert "study bad FAILED" in capsys.readouterr().err

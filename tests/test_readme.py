@@ -79,7 +79,7 @@ def test_quick_start_sets_up_runs_the_demo_and_the_tests():
 
 
 def test_exit_codes_table_matches_the_cli():
-    from optform._cli_args import EXIT_CODES
+    from optform.cli import EXIT_CODES
 
     text = README.read_text()
     rows = dict(re.findall(r"^\| (\d+) \| (.+?) \|$", text, re.M))

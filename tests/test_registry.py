@@ -138,7 +138,7 @@ def test_lazy_entries_are_imported_on_first_use():
 
 
 def test_importing_the_registry_is_light():
-    code = ("import sys, json, optform._registry, optform._cli_args; "
+    code = ("import sys, json, optform._registry, optform.cli._args; "
             "print(json.dumps([m for m in ('numpy', 'scipy') if m in sys.modules]))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=60, check=True)
@@ -212,7 +212,7 @@ def test_trigger_rule_and_self_triggered_files_are_views_of_the_registry():
 
 
 def test_the_light_cli_lists_agree_with_the_registries():
-    from optform import _cli_args
+    from optform.cli import _args as _cli_args
 
     b = _builtin()
     assert set(_cli_args.LAWS) == set(b["formation law"])

@@ -26,8 +26,8 @@ def _help_pages(out: Path) -> None:
     import contextlib
     import io
 
-    from optform._cli_args import COMMANDS
     from optform.cli import build_parser
+    from optform.cli._args import COMMANDS
 
     os.environ["COLUMNS"] = "88"  # argparse wraps to the terminal: make the page stable
     parser = build_parser()
@@ -42,10 +42,11 @@ def _help_pages(out: Path) -> None:
 
 
 def _gallery(app, out: Path) -> None:
-    from optform.cli import _studies_package, study_names
+    from optform.cli import study_names
+    from optform.cli._study import studies_package
 
     folder = Path(app.config.optform_gallery)
-    pkg = _studies_package()
+    pkg = studies_package()
     images = out / "gallery"
     images.mkdir(exist_ok=True)
     # Markdown, not reST: the studies' docstrings are prose with |x| and * that reST reads

@@ -71,9 +71,9 @@ def test_sweep_study_options_reach_the_study_and_are_refused_elsewhere(tmp_path,
                                                                        monkeypatch):
     import importlib
 
-    import optform.cli as cli
+    from optform.cli._study import studies_package  # where the studies are imported from
 
-    mod = importlib.import_module(f"{cli._studies_package().__name__}.sweep_trigger_tradeoff")
+    mod = importlib.import_module(f"{studies_package().__name__}.sweep_trigger_tradeoff")
     seen = {}
     monkeypatch.setattr(mod, "main", lambda out_dir, quick=False, seeds=None, resume=False,
                         executor=None, workers=None: seen.update(
@@ -101,10 +101,10 @@ def test_sweep_studies_are_the_studies_that_take_the_sweep_options():
     import importlib
     import inspect
 
-    import optform.cli as cli
-    from optform._cli_args import SWEEP_STUDIES, SWEEP_STUDY_OPTIONS
+    from optform.cli._args import SWEEP_STUDIES, SWEEP_STUDY_OPTIONS
+    from optform.cli._study import studies_package
 
-    pkg = cli._studies_package().__name__
+    pkg = studies_package().__name__
     takes = [n for n in study_names() if set(SWEEP_STUDY_OPTIONS) <= set(
         inspect.signature(importlib.import_module(f"{pkg}.{n}").main).parameters)]
     assert takes == sorted(SWEEP_STUDIES)

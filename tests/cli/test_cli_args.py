@@ -9,8 +9,8 @@ import sys
 
 import pytest
 
-from optform._cli_args import COMMANDS, EXECUTORS, LAWS, TOPOLOGIES, TRIGGER_RULES
 from optform.cli import build_parser, main
+from optform.cli._args import COMMANDS, EXECUTORS, LAWS, TOPOLOGIES, TRIGGER_RULES
 
 HEAVY = ("numpy", "scipy", "cvxpy", "casadi", "control", "matplotlib", "numba", "networkx",
          "optform.sim", "optform.analysis", "optform.sweep")

@@ -1,6 +1,9 @@
 """Exit codes and error messages of every command (0 success, 1 negative verdict,
 2 user error, 3 certify UNKNOWN, 70 internal error), and a corpus of malformed inputs
-that must each give rc 2 with a one-line message and no traceback."""
+that must each give rc 2 with a one-line message and no traceback.
+
+The classification tests replace the run command's function (``optform.cli._run.command``)
+on purpose, to raise each kind of exception from inside a command."""
 
 from __future__ import annotations
 
@@ -11,8 +14,7 @@ from pathlib import Path
 
 import pytest
 
-import optform.cli as cli
-from optform.cli import main
+from optform.cli import Outcome, _run, main
 from optform.errors import ScenarioError
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -32,7 +34,7 @@ def _fail_with(monkeypatch, exc):
     def boom(args):
         raise exc
 
-    monkeypatch.setattr(cli, "cmd_run", boom)
+    monkeypatch.setattr(_run, "command", boom)
 
 
 @pytest.mark.parametrize("exc, rc", [
@@ -89,10 +91,16 @@ def test_debug_shows_the_traceback(monkeypatch, capsys):
     assert "Traceback" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("returned, rc", [(None, 0), (0, 0), (1, 1), (3, 3), (True, 1)])
-def test_the_commands_return_code_is_the_exit_code(monkeypatch, returned, rc):
-    monkeypatch.setattr(cli, "cmd_run", lambda args: returned)
+@pytest.mark.parametrize("rc", [0, 1, 3])
+def test_the_outcomes_exit_code_is_the_exit_code(monkeypatch, rc):
+    monkeypatch.setattr(_run, "command", lambda args: Outcome(exit_code=rc))
     assert main(["run", FIG07]) == rc
+
+
+def test_a_command_that_returns_no_outcome_is_an_internal_error(monkeypatch, capsys):
+    monkeypatch.setattr(_run, "command", lambda args: 0)
+    assert main(["run", FIG07]) == 70
+    assert "returned int: expected an optform.cli.Outcome" in capsys.readouterr().err
 
 
 def test_keyboard_interrupt(monkeypatch, capsys):

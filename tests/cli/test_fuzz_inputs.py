@@ -38,7 +38,7 @@ FUZZ_EXAMPLES = 1000
 #: seconds one document may take (the largest valid values of the pools below run in
 #: well under a second here; refusals take milliseconds)
 FUZZ_TIME_BOUND = 20.0
-#: the exit codes a command may give (EXIT_CODES of optform._cli_args without 70)
+#: the exit codes a command may give (optform.cli.EXIT_CODES without 70)
 ALLOWED = {0, 1, 2, 3}
 
 BASE_SCENARIO = {

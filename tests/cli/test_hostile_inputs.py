@@ -435,14 +435,14 @@ def test_an_interrupted_sweep_under_json_prints_a_useful_document(tmp_path, monk
                                                                      capsys):
     """Ctrl-C in a sweep under ``--json``: exit 130 and one document saying what is
     stored and how to resume (it was only ``{"exit_code": 130}``)."""
-    from optform.sweep import _cli
+    from optform.cli import _sweep  # the sweep command's call of optform.sweep.run
 
     f = _write(tmp_path, "d.toml", DESIGN)
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(_cli, "run_sweep", interrupted)
+    monkeypatch.setattr(_sweep, "run_sweep", interrupted)
     assert main(["sweep", str(f), "--out", str(tmp_path / "out"), "--json"]) == 130
     cap = capsys.readouterr()
     doc = json.loads(cap.out)
@@ -452,12 +452,12 @@ def test_an_interrupted_sweep_under_json_prints_a_useful_document(tmp_path, monk
 
 
 def test_an_interrupt_elsewhere_under_json_is_an_error_document(monkeypatch, capsys):
-    import optform.cli as cli
+    from optform.cli import _demo  # the demo command's function
 
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "cmd_demo", interrupted)
+    monkeypatch.setattr(_demo, "command", interrupted)
     assert main(["demo", "--json"]) == 130
     doc = json.loads(capsys.readouterr().out)
     assert doc["error"]["type"] == "KeyboardInterrupt" and doc["error"]["exit_code"] == 130

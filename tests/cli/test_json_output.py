@@ -1,5 +1,9 @@
 """``--json`` prints exactly one valid JSON document (RFC 8259: no NaN or Infinity) for
-every command, and ``optform bench`` wraps a script's output into one document."""
+every command, and ``optform bench`` wraps a script's output into one document.
+
+Some tests replace a command's module function (``optform.cli._run.command``) or the
+bench's helpers (``optform.cli._bench``) on purpose: they test what ``optform`` does
+with a command's outcome and with output written behind its back."""
 
 from __future__ import annotations
 
@@ -10,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-import optform.cli as cli
-from optform.cli import main, split_json, to_json
+from optform.cli import Outcome, _args, _bench, _run, main, to_json
+from optform.cli._bench import split_json
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -58,26 +62,28 @@ def test_every_json_output_is_one_strict_document(tmp_path, capsys, argv):
 
 
 def test_stray_prints_under_json_go_to_stderr(monkeypatch, capsys):
+    """What a command prints on stdout is not part of the document (nothing parses it):
+    under --json it goes to stderr, and the document is the command's outcome."""
     def noisy(args):
         print("a banner from a solver")
-        print(json.dumps({"value": float("inf")}))
-        return 0
+        print(json.dumps({"value": 1.0}))
+        return Outcome(document={"value": float("inf")}, text="not under --json")
 
-    monkeypatch.setattr(cli, "cmd_run", noisy)
+    monkeypatch.setattr(_run, "command", noisy)
     assert main(["run", "x.toml", "--json"]) == 0
     cap = capsys.readouterr()
     assert strict(cap.out) == {"value": "inf"}
-    assert "a banner from a solver" in cap.err
+    assert "a banner from a solver" in cap.err and '{"value": 1.0}' in cap.err
+    assert "not under --json" not in cap.out + cap.err
+    assert main(["run", "x.toml"]) == 0  # without --json: the prints, then the text
+    assert capsys.readouterr().out == 'a banner from a solver\n{"value": 1.0}\nnot under --json\n'
 
 
-def test_several_documents_are_wrapped(monkeypatch, capsys):
-    def chatty(args):
-        print(json.dumps({"part": 1}))
-        print(json.dumps({"part": 2}))
-
-    monkeypatch.setattr(cli, "cmd_run", chatty)
-    assert main(["run", "x.toml", "--json"]) == 0
-    assert strict(capsys.readouterr().out) == {"documents": [{"part": 1}, {"part": 2}]}
+def test_an_outcome_without_a_document_is_its_exit_code(monkeypatch, capsys):
+    monkeypatch.setattr(_run, "command", lambda args: Outcome(exit_code=1, messages=("why",)))
+    assert main(["run", "x.toml", "--json"]) == 1
+    cap = capsys.readouterr()
+    assert strict(cap.out) == {"exit_code": 1} and cap.err == "why\n"
 
 
 # ------------------------------------------------------------------ bench
@@ -105,8 +111,8 @@ def fake_bench(tmp_path, monkeypatch):
     folder.mkdir()
     (folder / "bench_fake.py").write_text(FAKE)
     (folder / "bench_needs.py").write_text("import optform_missing_optional_module\n")
-    monkeypatch.setattr(cli, "benchmarks_dir", lambda: folder)
-    monkeypatch.setattr(cli, "bench_names", lambda: ["fake", "needs"])
+    monkeypatch.setattr(_bench, "benchmarks_dir", lambda: folder)
+    monkeypatch.setattr(_bench, "bench_names", lambda: ["fake", "needs"])
     return folder
 
 
@@ -137,7 +143,7 @@ def test_bench_out_is_honoured(fake_bench, tmp_path, capsys, as_json, suffix):
 
 
 def test_bench_missing_extra_says_which(fake_bench, monkeypatch, capsys):
-    monkeypatch.setitem(cli.OPTIONAL_MODULES, "optform_missing_optional_module", "bench")
+    monkeypatch.setitem(_args.OPTIONAL_MODULES, "optform_missing_optional_module", "bench")
     assert main(["bench", "needs"]) == 2
     err = capsys.readouterr().err
     assert "needs optform_missing_optional_module" in err
@@ -147,7 +153,7 @@ def test_bench_missing_extra_says_which(fake_bench, monkeypatch, capsys):
 def test_optional_modules_belong_to_the_extras_they_name():
     extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"][
         "optional-dependencies"]
-    for module, extra in cli.OPTIONAL_MODULES.items():
+    for module, extra in _args.OPTIONAL_MODULES.items():
         if extra is None:
             continue
         names = {re.split(r"[\[<>=~; ]", r)[0].lower() for r in extras[extra]}
@@ -163,7 +169,7 @@ def test_the_assignment_benchmark_needs_the_bench_extra():
                 for a in n.names} | {n.module.split(".")[0] for n in ast.walk(tree)
                                      if isinstance(n, ast.ImportFrom) and n.module}
     assert {"lap", "ortools"} <= imported
-    assert cli.OPTIONAL_MODULES["lap"] == cli.OPTIONAL_MODULES["ortools"] == "bench"
+    assert _args.OPTIONAL_MODULES["lap"] == _args.OPTIONAL_MODULES["ortools"] == "bench"
 
 
 @pytest.mark.slow
@@ -180,16 +186,16 @@ def test_output_behind_pythons_back_cannot_break_the_document(tmp_path):
     import sys
 
     code = (
-        "import os, subprocess, sys, optform.cli as c\n"
+        "import os, subprocess, sys, optform.cli as c, optform.cli._run as r\n"
         "def noisy(args):\n"
         "    os.write(1, b'C-level banner\\n')\n"
         "    subprocess.run([sys.executable, '-c', 'print(\"child output\")'], check=True)\n"
-        "    print('{\"ok\": true}')\n"
-        "    return 0\n"
-        "c.cmd_run = noisy\n"
+        "    print('a stray print')\n"
+        "    return c.Outcome(document={'ok': True})\n"
+        "r.command = noisy\n"
         "sys.exit(c.main(['run', 'x.toml', '--json']))\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=60, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert strict(proc.stdout) == {"ok": True}
-    assert "C-level banner" in proc.stderr and "child output" in proc.stderr
+    assert all(s in proc.stderr for s in ("C-level banner", "child output", "a stray print"))

@@ -524,7 +524,7 @@ def test_cli_run_refuses_and_allows_large(tmp_path, monkeypatch, capsys):
 
 
 def test_cli_run_draws_a_subsample_above_the_plot_limit(tmp_path, monkeypatch):
-    import optform.cli as cli
+    from optform.cli import _run, main  # the run command's summary figure, watched
 
     n = 2 * _guards.PLOT_VEHICLE_LIMIT + 1
     f = tmp_path / "wide.toml"
@@ -532,11 +532,11 @@ def test_cli_run_draws_a_subsample_above_the_plot_limit(tmp_path, monkeypatch):
                  f'[formation]\noffsets = {list(range(n))}\n[initial]\npositions = {[0] * n}\n'
                  '[communication]\nmodel = "periodic"\nperiod = 0.5\n')
     figs = []
-    real = cli._summary_figure
-    monkeypatch.setattr(cli, "_summary_figure", lambda r: figs.append(real(r)) or figs[-1])
+    real = _run._summary_figure
+    monkeypatch.setattr(_run, "_summary_figure", lambda r: figs.append(real(r)) or figs[-1])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MarginWarning)
-        assert cli.main(["run", str(f), "--out", str(tmp_path / "o")]) == 0
+        assert main(["run", str(f), "--out", str(tmp_path / "o")]) == 0
     assert (tmp_path / "o" / "wide.png").exists()
     traj = figs[0].axes[0]
     # trajectory, reference and surfacing marks of each drawn vehicle, not of all N

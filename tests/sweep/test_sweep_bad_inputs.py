@@ -9,10 +9,11 @@ import textwrap
 
 import pytest
 from _sweep_helpers import base_scenario
+from test_sweep_cli import run_command
 
+from optform.cli._args import configure_sweep
 from optform.errors import InvalidParameterError, OptformError, ScenarioError
 from optform.sweep import Design, ResultStore, load_design, run
-from optform.sweep import _cli as cli
 
 SCENARIO = textwrap.dedent("""
     horizon = 5.0
@@ -245,7 +246,7 @@ def test_an_unrepeatable_random_design_is_refused_for_a_database(tmp_path):
 # ------------------------------------------------------------------ the command line
 def _parser():
     p = argparse.ArgumentParser()
-    cli.configure(p)
+    configure_sweep(p)
     return p
 
 
@@ -278,14 +279,14 @@ def test_unwritable_outputs_are_refused_before_any_case_runs(tmp_path):
     blocker.write_text("a file, not a folder")
     db = tmp_path / "r.sqlite"
     with pytest.raises(InvalidParameterError, match="csv=.*folder cannot be created"):
-        cli.run(_parse([str(f), "--db", str(db), "--csv", str(blocker / "out.csv")]))
+        run_command(_parse([str(f), "--db", str(db), "--csv", str(blocker / "out.csv")]))
     assert not db.exists()  # refused before the sweep created anything
     with pytest.raises(InvalidParameterError, match="db=.*folder cannot be created"):
-        cli.run(_parse([str(f), "--db", str(blocker / "r.sqlite")]))
+        run_command(_parse([str(f), "--db", str(blocker / "r.sqlite")]))
     with pytest.raises(InvalidParameterError, match="is a folder"):
-        cli.run(_parse([str(f), "--db", str(tmp_path)]))
+        run_command(_parse([str(f), "--db", str(tmp_path)]))
     with pytest.raises(InvalidParameterError, match="folder cannot be created"):
-        cli.run(_parse([str(f)], out=blocker))
+        run_command(_parse([str(f)], out=blocker))
 
 
 def test_every_refusal_is_an_optform_error_for_the_top_level_cli(tmp_path, capsys):

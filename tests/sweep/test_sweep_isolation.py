@@ -148,13 +148,11 @@ def test_a_killed_case_process_is_retried_not_blamed(tmp_path):
 def test_case_output_does_not_reach_stdout(tmp_path, monkeypatch, capfd):
     # --json output on stdout stays parseable when cases print
     install_faults(monkeypatch)
-    from test_sweep_cli import _parse
-
-    from optform.sweep import _cli as cli
+    from test_sweep_cli import _parse, run_command
 
     f = fault_design_toml(tmp_path / "d.toml", [0.3, NOISY_GAIN])
-    rc = cli.run(_parse([str(f), "--db", str(tmp_path / "r.sqlite"), "--quiet",
-                         "--executor", "processes", "--workers", "2"], as_json=True))
+    rc = run_command(_parse([str(f), "--db", str(tmp_path / "r.sqlite"), "--quiet",
+                             "--executor", "processes", "--workers", "2"], as_json=True))
     cap = capfd.readouterr()
     assert rc == 0
     assert json.loads(cap.out)["ok"] == 2

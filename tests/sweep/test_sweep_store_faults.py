@@ -10,10 +10,10 @@ import sqlite3
 
 import pytest
 from _sweep_helpers import base_scenario
+from test_sweep_cli import run_command
 
 from optform.errors import OptformError
 from optform.sweep import Design, ResultStore, SweepDatabaseError, run
-from optform.sweep import _cli as cli
 from optform.sweep._store import SCHEMA_VERSION
 
 
@@ -92,7 +92,7 @@ def test_a_delete_trigger_does_not_discard_rows(tmp_path):
     f = tmp_path / "d.toml"
     f.write_text(_toml("t"))
     with pytest.raises(SweepDatabaseError, match="trigger 'drop_rows'"):
-        cli.run(_args(f, db))
+        run_command(_args(f, db))
 
 
 def test_tables_of_your_own_are_left_alone(tmp_path):
@@ -290,7 +290,7 @@ def test_a_store_that_loses_rows_gives_exit_code_1(tmp_path, monkeypatch, capsys
     f = tmp_path / "d.toml"
     f.write_text(_toml("lossy"))
     monkeypatch.setattr(ResultStore, "record_many", lambda self, rows: len(list(rows)))
-    assert cli.run(_args(f, tmp_path / "l.sqlite")) == 1
+    assert run_command(_args(f, tmp_path / "l.sqlite")) == 1
     err = capsys.readouterr().err
     assert "4 without a row of 4 cases" in err
 
@@ -300,7 +300,7 @@ def test_two_designs_on_one_database_both_exit_0_with_all_rows(tmp_path, capsys)
     for name in ("a", "b"):
         f = tmp_path / f"{name}.toml"
         f.write_text(_toml(name))
-        assert cli.run(_args(f, db)) == 0
+        assert run_command(_args(f, db)) == 0
     with ResultStore(db) as st:
         assert st.counts("a") == st.counts("b") == {"ok": 4, "failed": 0}
 
@@ -311,6 +311,6 @@ def test_database_errors_are_optform_errors(tmp_path):
     db = tmp_path / "x.sqlite"
     db.write_bytes(b"garbage" * 100)
     with pytest.raises(OptformError):
-        cli.run(_args(f, db))
+        run_command(_args(f, db))
     with pytest.raises(ValueError):  # and a built-in class, for callers without optform
-        cli.run(_args(f, db))
+        run_command(_args(f, db))

@@ -12,7 +12,6 @@ Examples::
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -20,16 +19,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .._cli_args import MARGIN_FAMILIES, configure_margins, default_out
 from .._io import output_path
 from .._validation import as_float_array
+from ..analysis import margins, max_stable_gain, periods_stability
 from ..errors import InvalidParameterError
 from ..graphs import Topology, named
 from ..graphs import load_topology as load_topology_file
+from ._args import EXIT_NEGATIVE, default_out
+from ._render import Outcome, fmt, table
 
-__all__ = ["configure", "run", "load_topology"]
+__all__ = ["command", "load_topology"]
 
-FAMILIES = MARGIN_FAMILIES
 _FILE_SUFFIXES = (".json", ".npy", ".csv", ".txt")
 
 
@@ -50,11 +50,6 @@ def load_topology(spec: str, n: int | None, seed: int | None, *,
     name = "random_geometric" if spec == "rgg" else spec
     kwargs = {"rng": seed} if name in ("random_geometric", "k_nearest") else {}
     return named(name, None if name == "figure3" else n, allow_large=allow_large, **kwargs)
-
-
-def configure(parser: argparse.ArgumentParser) -> None:
-    """Add the command's arguments (defined in the light ``optform._cli_args``)."""
-    configure_margins(parser)
 
 
 def _pinning(text, n):
@@ -80,25 +75,10 @@ def _out_dir(args) -> Path:
     return out
 
 
-def _fmt(v):
-    if isinstance(v, bool) or v is None:
-        return str(v)
-    if isinstance(v, float):
-        return f"{v:.6g}"
-    return str(v)
-
-
-def _table(rows: list[dict]) -> str:
-    keys = list(rows[0])
-    w = {k: max(len(k), *(len(_fmt(r[k])) for r in rows)) for k in keys}
-    lines = ["  ".join(k.ljust(w[k]) for k in keys)]
-    lines += ["  ".join(_fmt(r[k]).ljust(w[k]) for k in keys) for r in rows]
-    return "\n".join(lines)
-
-
 def _draw_single(topology, m, ps, args, formation, pinning, out: Path) -> str:
     """The results' own plots: the margins (with the largest stable gain of the given
     individual periods marked), the simulation check and the periods' timeline."""
+    # matplotlib only when a figure is drawn (--no-plot runs without it)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -109,8 +89,6 @@ def _draw_single(topology, m, ps, args, formation, pinning, out: Path) -> str:
     axes = list(axes[0])
     marks = None
     if ps is not None:
-        from ._monodromy import max_stable_gain
-
         k_star, k_s = max_stable_gain(topology, args.periods, args.offsets,
                                       pinning=pinning, law=args.law, formation=formation)
         marks = {"K* individual periods": k_star, "sufficient K": k_s}
@@ -127,10 +105,8 @@ def _draw_single(topology, m, ps, args, formation, pinning, out: Path) -> str:
     return str(path)
 
 
-def _sweep(args) -> int:
-    from ._margins import margins
-
-    ns, fams = list(args.sweep_n), list(args.families)  # strict types of optform._cli_args
+def _sweep(args) -> Outcome:
+    ns, fams = list(args.sweep_n), list(args.families)  # strict types of optform.cli._args
     rows = []
     t0 = time.perf_counter()
     for fam in fams:
@@ -146,6 +122,7 @@ def _sweep(args) -> int:
                   file=sys.stderr)
     files = {}
     if args.plot:
+        # matplotlib only when a figure is drawn (--no-plot runs without it)
         import matplotlib
 
         matplotlib.use("Agg")
@@ -169,19 +146,13 @@ def _sweep(args) -> int:
         fig.savefig(path, dpi=110)
         plt.close(fig)
         files["png"] = str(path)
-    if args.json:
-        print(json.dumps({"sweep": rows, "files": files}, indent=2))
-    else:
-        print(_table(rows))
-        if files:
-            print(f"plot: {files['png']}")
-    return 0
+    text = table(rows) + (f"\nplot: {files['png']}" if files else "")
+    return Outcome(document={"sweep": rows, "files": files}, text=text)
 
 
-def run(args: argparse.Namespace) -> int:
-    from ._margins import margins
-    from ._monodromy import periods_stability
-
+def command(args: argparse.Namespace) -> Outcome:
+    """``optform margins``: the margins of one topology (and of individual periods), or
+    lambda_2 and tau* over N (``--sweep-n``); exit code 1 when ``--check`` disagrees."""
     if args.offsets is not None and args.periods is None:
         raise InvalidParameterError(
             f"--offsets={','.join(f'{v:g}' for v in args.offsets)} is given without --periods: "
@@ -216,32 +187,20 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         payload["files"] = {"png": _draw_single(g, m, ps, args, formation, pinning,
                                                 _out_dir(args))}
-    if args.json:
-        print(json.dumps(payload, indent=2, default=_json))
-    else:
-        keys = ["lambda_2", "lambda_min", "lambda_max", "convergence_rate",
-                "max_sampling_period", "delay_margin", "condition_number"]
-        print(f"margins of {g!r}, law={m.law}, K={m.gain:g}")
-        print(_table([{"quantity": k, "value": getattr(m, k)} for k in keys]))
-        for note in m.notes:
-            print(f"- {note}")
-        if ps is not None:
-            p = ps.summary()
-            print(f"individual periods: exact={p['exact']} stable={p['stable']} "
-                  f"rho={_fmt(p['spectral_radius'])} sufficient={p['sufficient']} "
-                  f"(sufficient gain {_fmt(p['sufficient_gain'])})")
-        if "files" in payload:
-            print(f"plot: {payload['files']['png']}")
+    keys = ["lambda_2", "lambda_min", "lambda_max", "convergence_rate",
+            "max_sampling_period", "delay_margin", "condition_number"]
+    lines = [f"margins of {g!r}, law={m.law}, K={m.gain:g}",
+             table([{"quantity": k, "value": getattr(m, k)} for k in keys])]
+    lines += [f"- {note}" for note in m.notes]
+    if ps is not None:
+        p = ps.summary()
+        lines.append(f"individual periods: exact={p['exact']} stable={p['stable']} "
+                     f"rho={fmt(p['spectral_radius'])} sufficient={p['sufficient']} "
+                     f"(sufficient gain {fmt(p['sufficient_gain'])})")
+    if "files" in payload:
+        lines.append(f"plot: {payload['files']['png']}")
     if args.check and m.check is not None and not m.check.agrees:
-        print("optform margins: SIMULATION DISAGREES WITH A MARGIN: " + m.check.table(),
-              file=sys.stderr)
-        return 1
-    return 0
-
-
-def _json(obj):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return str(obj)
+        return Outcome(document=payload, text="\n".join(lines), exit_code=EXIT_NEGATIVE,
+                       messages=("optform margins: SIMULATION DISAGREES WITH A MARGIN: "
+                                 + m.check.table(),))
+    return Outcome(document=payload, text="\n".join(lines))

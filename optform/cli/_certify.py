@@ -7,27 +7,22 @@ import argparse
 import math
 from pathlib import Path
 
-from .._cli_args import configure_certify, default_out
+from .._io import output_path
+from ..analysis import certify_schedule, certify_trigger, max_certified_tau
+from ..errors import InvalidParameterError
+from ..graphs import named
+from ._args import EXIT_OK, EXIT_UNKNOWN, default_out
+from ._margins import load_topology
+from ._render import Outcome
 
-__all__ = ["configure", "run"]
+__all__ = ["command"]
 
 
-def configure(parser: argparse.ArgumentParser) -> None:
-    """Add the command's arguments (defined in the light ``optform._cli_args``)."""
-    configure_certify(parser)
-
-
-def run(args: argparse.Namespace) -> int:
-    """Certify, print a table (or one JSON document), write the report and any
-    counterexample under ``--out``; return the verdict's exit code."""
-    from ..cli import to_json
-    from ..errors import InvalidParameterError
-    from ._certify import EXIT_CODES, certify_schedule, certify_trigger, max_certified_tau
-    from ._cli import load_topology
-
+def command(args: argparse.Namespace) -> Outcome:
+    """Certify, write the report and any counterexample under ``--out``; the outcome is
+    the certificate (a table, or its ``to_dict()`` without the trace) and the verdict's
+    exit code."""
     if args.topology == "figure3" and args.n is not None:
-        from ..graphs import named
-
         named("figure3", args.n)  # refuses any n but 5 with the family's own message
     allow_large = bool(getattr(args, "allow_large", False))
     _refuse_unused(args)
@@ -40,20 +35,17 @@ def run(args: argparse.Namespace) -> int:
         pinning = 1.0 if args.pinning is None else args.pinning
         if args.max_tau:
             res = max_certified_tau(topo, kind=args.schedule, pinning=pinning, gain=args.gain)
-            doc = res.to_dict()
-            if as_json:
-                print(to_json(doc))
-            else:
-                print(f"largest certified tau_max, {args.schedule} surfacing on {topo.name} "
-                      f"(n={topo.n}, K={args.gain:g}, pinning={pinning:g}):")
-                print(f"  tau_max = {[round(float(v), 6) for v in res.tau_max]}")
-                print(f"  ratio to 1/(K M_ii): {res.ratio_sufficient:.4f}   ratio to "
-                      f"2/(K lambda_max): {res.ratio_exact:.4f}")
-                c = res.certificate
-                print(f"  LMI {'verified' if c.verified else 'NOT verified'} [{c.status}], "
-                      f"rate {c.decay_rate:.4g} 1/s, {c.size.get('rows')} rows, "
-                      f"{c.time_s:.2f} s")
-            return 0 if res.certificate.verified else EXIT_CODES["UNKNOWN"]
+            c = res.certificate
+            text = "\n".join([
+                f"largest certified tau_max, {args.schedule} surfacing on {topo.name} "
+                f"(n={topo.n}, K={args.gain:g}, pinning={pinning:g}):",
+                f"  tau_max = {[round(float(v), 6) for v in res.tau_max]}",
+                f"  ratio to 1/(K M_ii): {res.ratio_sufficient:.4f}   ratio to "
+                f"2/(K lambda_max): {res.ratio_exact:.4f}",
+                f"  LMI {'verified' if c.verified else 'NOT verified'} [{c.status}], "
+                f"rate {c.decay_rate:.4g} 1/s, {c.size.get('rows')} rows, {c.time_s:.2f} s"])
+            return Outcome(document=res.to_dict(), text=text,
+                           exit_code=EXIT_OK if c.verified else EXIT_UNKNOWN)
         if args.tau_max is None or not math.isfinite(args.tau_max):
             raise InvalidParameterError(
                 f"--tau-max={args.tau_max!r} is invalid with --schedule: expected a finite "
@@ -73,15 +65,17 @@ def run(args: argparse.Namespace) -> int:
                                lmi=args.lmi, search=args.search, rng=args.seed,
                                executor=args.executor, workers=args.workers, out=out,
                                progress=False, allow_large=allow_large)
-    if as_json:
-        doc = cert.to_dict()
-        doc.pop("trace", None)
-        print(to_json(doc))
-    else:
-        print(f"certify {cert.claim.get('subject')} on {topo.name} (n={topo.n})")
-        print(cert.table())
-        print(f"report: {cert.report}")
-    return cert.exit_code
+    text = (f"certify {cert.claim.get('subject')} on {topo.name} (n={topo.n})\n"
+            f"{cert.table()}\nreport: {cert.report}")
+    return Outcome(document=lambda: _document(cert), text=text, exit_code=cert.exit_code)
+
+
+def _document(cert) -> dict:
+    """The certificate's ``to_dict()`` without its trace (the run's arrays, in the
+    report's ``.npz``)."""
+    doc = cert.to_dict()
+    doc.pop("trace", None)
+    return doc
 
 
 #: options of a rule's certificate that a schedule's certificate does not use
@@ -91,8 +85,6 @@ _RULE_ONLY = ("a", "sigma", "epsilon")
 def _refuse_unused(args) -> None:
     """Refuse options the chosen certificate would ignore (they would be silently
     dropped otherwise)."""
-    from ..errors import InvalidParameterError
-
     if args.max_tau and args.schedule is None:
         raise InvalidParameterError("--max-tau needs --schedule periodic or individual")
     if args.schedule is not None:
@@ -121,8 +113,6 @@ def _check_outputs(out: Path, topo, args) -> None:
     """The report (``.json``, ``.npz``) and the counterexample (``.toml``) that certify
     writes, checked inside ``--out`` before any work (a name that is not a safe file
     name, or a symbolic link planted under one of these names, is refused)."""
-    from .._io import output_path
-
     if args.max_tau:
         return  # prints only
     label = f"certify_{topo.name}_{args.schedule if args.schedule is not None else args.rule}"

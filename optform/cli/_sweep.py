@@ -11,29 +11,19 @@ status 2.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import sys
 from pathlib import Path
 
-from .._cli_args import SWEEP_EXIT_STATUS as EXIT_STATUS
-from .._cli_args import configure_sweep, default_out
 from .._validation import check_inside
 from ..errors import InvalidParameterError
-from ._design import load_design
-from ._errors import SweepInterruptedError
-from ._run import FLUSH_SECONDS
-from ._run import run as run_sweep
-from ._store import ResultStore
+from ..sweep import FLUSH_SECONDS, ResultStore, SweepInterruptedError, load_design
+from ..sweep import run as run_sweep
+from ._args import EXIT_INTERRUPTED, EXIT_NEGATIVE, EXIT_OK, default_out
+from ._render import Outcome, key_values
 
-__all__ = ["configure", "run", "EXIT_STATUS"]
+__all__ = ["command"]
 
 DEFAULT_OUT = default_out("sweep")
-
-def configure(parser: argparse.ArgumentParser) -> None:
-    """Add the arguments of ``optform sweep`` (defined in the light ``optform._cli_args``)."""
-    configure_sweep(parser)
-
 
 def _check_writable(name: str, path: Path) -> Path:
     """Refuse, before any case runs, an output file that could not be written."""
@@ -51,17 +41,6 @@ def _check_writable(name: str, path: Path) -> Path:
     return path
 
 
-def _print(info: dict, as_json: bool, stream=None):
-    if as_json:
-        print(json.dumps(info, default=str), file=stream)
-        return
-    width = max(len(k) for k in info)
-    for k, v in info.items():
-        if isinstance(v, float):
-            v = f"{v:.4g}"
-        print(f"{k.ljust(width)}  {v}", file=stream)
-
-
 def _output(name: str, value, root: Path, allow_outside: bool) -> Path:
     """``--db`` / ``--csv``: a relative path is taken inside ``--out``; the resolved path
     must lie inside ``--out`` (symbolic links and ``..`` resolved) unless
@@ -75,9 +54,11 @@ def _output(name: str, value, root: Path, allow_outside: bool) -> Path:
             f"--{exc}; pass --allow-outside to write it there anyway") from None
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run the sweep; print a summary table (or JSON with --json). Returns the exit
-    status (:data:`EXIT_STATUS`); user errors raise :mod:`optform.errors` exceptions."""
+def command(args: argparse.Namespace) -> Outcome:
+    """Run the sweep; the outcome is its summary (a table, or the JSON of
+    :class:`~optform.sweep.SweepSummary` and the CSV written) and the exit status
+    (``optform.cli._args.SWEEP_EXIT_STATUS``); user errors raise :mod:`optform.errors`
+    exceptions."""
     design = load_design(args.file, allow_large=bool(getattr(args, "allow_large", False)))
     out = getattr(args, "out", None)
     root = Path(out) if out else DEFAULT_OUT
@@ -93,7 +74,6 @@ def run(args: argparse.Namespace) -> int:
     if csv_path is not None:
         _check_writable("csv", csv_path)
     executor = "dask" if args.scheduler else args.executor
-    as_json = bool(getattr(args, "json", False))
     try:
         summary = run_sweep(design, db, executor=executor, workers=args.workers,
                             batch=args.batch, scheduler=args.scheduler,
@@ -101,38 +81,36 @@ def run(args: argparse.Namespace) -> int:
                             timeout=args.timeout, case_timeout=args.case_timeout,
                             isolate=args.isolate, max_cases=args.max_cases)
     except SweepInterruptedError as exc:
-        print(f"optform sweep: {exc}", file=sys.stderr)
-        if exc.summary is not None:
-            _print(exc.summary.to_dict() | {"interrupted": str(exc)}, as_json)
-        return 1
+        info = None if exc.summary is None else exc.summary.to_dict() | {
+            "interrupted": str(exc)}
+        return Outcome(document=info, text=None if info is None else key_values(info),
+                       exit_code=EXIT_NEGATIVE, messages=(f"optform sweep: {exc}",))
     except KeyboardInterrupt:
-        print(f"optform sweep: interrupted; the rows finished up to {FLUSH_SECONDS:g} s "
-              f"before are stored in {db}, run again to resume", file=sys.stderr)
-        if as_json:
-            _print(_interrupted(design, db), True)
-        return 130
+        return Outcome(document=lambda: _interrupted(design, db), exit_code=EXIT_INTERRUPTED,
+                       messages=(f"optform sweep: interrupted; the rows finished up to "
+                                 f"{FLUSH_SECONDS:g} s before are stored in {db}, run again "
+                                 "to resume",))
     info = summary.to_dict()
     if csv_path is not None:
         with ResultStore(db) as store:
             info["csv"] = str(store.to_csv(csv_path, sweep=design.name))
-    _print(info, as_json)
     if summary.complete:
-        return 0
+        return Outcome(document=info, text=key_values(info), exit_code=EXIT_OK)
     bad = []
     if summary.stored.get("failed"):
         bad.append(f"{summary.stored['failed']} failed")
     if summary.missing:
         bad.append(f"{summary.missing} without a row")
-    print(f"optform sweep: {design.name}: {', '.join(bad)} of {summary.total} cases "
-          f"(stored ok: {summary.stored.get('ok', 0)})", file=sys.stderr)
-    return 1
+    return Outcome(document=info, text=key_values(info), exit_code=EXIT_NEGATIVE,
+                   messages=(f"optform sweep: {design.name}: {', '.join(bad)} of "
+                             f"{summary.total} cases (stored ok: {summary.stored.get('ok', 0)})",))
 
 
 def _interrupted(design, db: Path) -> dict:
     """What an interrupted sweep leaves, for ``--json``: the design, the database, the
     rows stored so far and how to resume."""
     info = {"interrupted": "KeyboardInterrupt", "sweep": design.name, "db": str(db),
-            "exit_code": 130, "resume": "run the same command again: stored cases are "
+            "exit_code": EXIT_INTERRUPTED, "resume": "run the same command again: stored cases are "
             "skipped"}
     try:
         with ResultStore(db) as store:

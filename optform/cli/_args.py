@@ -1,4 +1,4 @@
-"""Argument definitions of every ``optform`` subcommand, kept light.
+"""Argument definitions of every ``optform`` subcommand, and the exit codes, kept light.
 
 Building the parser (``optform --help``, and every command before it runs) imports
 this module and the standard library only: no numpy, cvxpy, CasADi, python-control
@@ -19,10 +19,10 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ._limits import DEFAULT_CASE_TIMEOUT, DEFAULT_MAX_CASES
+from .._limits import DEFAULT_CASE_TIMEOUT, DEFAULT_MAX_CASES
 
 __all__ = ["COMMANDS", "Command", "EXIT_CODES", "HelpFormatter", "LAWS", "TRIGGER_RULES",
-           "MARGIN_FAMILIES", "TOPOLOGIES", "EXECUTORS", "EIGEN_METHODS"]
+           "MARGIN_FAMILIES", "TOPOLOGIES", "EXECUTORS", "EIGEN_METHODS", "OPTIONAL_MODULES"]
 
 #: formation laws (the registry optform.formation.LAWS)
 LAWS = ("displacement", "transformed", "weighted")
@@ -66,6 +66,14 @@ EXIT_CODES = {
     130: "interrupted (Ctrl-C): what finished is stored (optform sweep: rerun to resume)",
     141: "stdout was closed by its reader (optform ... | head -1): stopped quietly",
 }
+EXIT_OK, EXIT_NEGATIVE, EXIT_USAGE, EXIT_UNKNOWN, EXIT_INTERNAL = 0, 1, 2, 3, 70
+EXIT_INTERRUPTED = 130
+EXIT_PIPE = 141  # 128 + SIGPIPE: what a shell reports for a writer whose reader left
+
+#: optional modules -> the extra of pyproject.toml that installs them (the message of a
+#: missing one, and ``optform bench``'s check of a script's imports)
+OPTIONAL_MODULES = {"lap": "bench", "ortools": "bench", "dask": "dask", "distributed": "dask",
+                    "pandas": "pandas", "sphinx": "docs", "numpydoc": "docs"}
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
@@ -225,7 +233,7 @@ def configure_bench(p: argparse.ArgumentParser) -> None:
 
 # ------------------------------------------------------------------ delegated commands
 def configure_margins(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``optform margins`` (run by :mod:`optform.analysis._cli`)."""
+    """Arguments of ``optform margins`` (run by :mod:`optform.cli._margins`)."""
     parser.add_argument("topology", nargs="?", default="ring",
                         help="topology name (" + _csv(TOPOLOGIES) + ") or a file (.json with "
                              "the keys of a scenario's [topology] table: n and edges, "
@@ -278,7 +286,7 @@ guarantees is reported separately, as a fact about the schedule."""
 
 
 def configure_certify(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``optform certify`` (run by :mod:`optform.analysis._certify_cli`)."""
+    """Arguments of ``optform certify`` (run by :mod:`optform.cli._certify`)."""
     parser.epilog = ((parser.epilog + "\n\n") if parser.epilog else "") + CERTIFY_EPILOG
     parser.add_argument("--topology", default="path",
                         help="named topology (" + _csv(TOPOLOGIES) + ") or a file (.json with "
@@ -368,7 +376,7 @@ def _count(text: str) -> int:
 
 
 def configure_sweep(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``optform sweep`` (run by :mod:`optform.sweep._cli`)."""
+    """Arguments of ``optform sweep`` (run by :mod:`optform.cli._sweep`)."""
     parser.formatter_class = HelpFormatter  # keeps the exit-status table's lines
     parser.epilog = (parser.epilog + "\n\n" if parser.epilog else "") + SWEEP_EXIT_STATUS
     parser.add_argument("file", type=Path, help="TOML sweep design ([sweep], [base], "
@@ -430,7 +438,8 @@ class Command:
     configure : callable
         ``configure(parser)`` adds the arguments (light: standard library only).
     target : str
-        ``"module:function"``, imported when the command runs; ``function(args) -> int``.
+        ``"module:function"``, imported when the command runs; ``function(args)``
+        returns an :class:`optform.cli.Outcome` (what to show, and the exit code).
     """
 
     help: str
@@ -446,21 +455,21 @@ COMMANDS: dict[str, Command] = {
         "Assignment at t = 0, self-triggered references and unicycles chasing them; "
         "prints a summary and writes the plots.",
         ("optform demo", "optform demo --quick --out /tmp/demo --json"),
-        configure_demo, "optform.cli:cmd_demo"),
+        configure_demo, "optform.cli._demo:command"),
     "run": Command(
         "simulate a TOML scenario file, save the result and a plot",
         "Simulates the scenario event to event and writes OUT/<name>.npz, "
         "OUT/<name>.json and OUT/<name>.png.",
         ("optform run examples/fig07.toml", "optform run examples/fig01_periodic.toml "
          "--out runs --json"),
-        configure_run, "optform.cli:cmd_run"),
+        configure_run, "optform.cli._run:command"),
     "study": Command(
         "reproduce a figure of [P] (or an audit beyond it)",
         "Runs a study: it writes OUT/<name>.png and OUT/<name>.json and says where the "
         "result agrees with [P] and where it does not.",
         ("optform study --list", "optform study fig01 --quick", "optform study all --quick "
          "--out /tmp/studies"),
-        configure_study, "optform.cli:cmd_study"),
+        configure_study, "optform.cli._study:command"),
     "margins": Command(
         "stability margins of a topology and law",
         "lambda_2, lambda_max, convergence rate, the largest common sampling period tau* "
@@ -470,7 +479,7 @@ COMMANDS: dict[str, Command] = {
          "optform margins examples/graph.json --json",
          "optform margins --sweep-n 10,100,1000 --families ring,path",
          "optform margins ring --n 5 --periods 3,4,5,3,4 --offsets 0,1,2,0,0"),
-        configure_margins, "optform.analysis._cli:run"),
+        configure_margins, "optform.cli._margins:command"),
     "certify": Command(
         "certify or refute a self-triggered rule's claim (or a sampling schedule)",
         "Answers for the rule's own claim (V non-increasing, ...) with CERTIFIED (a proof: "
@@ -480,7 +489,7 @@ COMMANDS: dict[str, Command] = {
          "optform certify --rule paper --topology path --n 4 --out cert",
          "optform certify --rule hub --topology ring --n 10 --json",
          "optform certify --schedule individual --max-tau --topology star --n 6"),
-        configure_certify, "optform.analysis._certify_cli:run"),
+        configure_certify, "optform.cli._certify:command"),
     "sweep": Command(
         "run a parameter sweep into SQLite",
         "Expands a grid, random or Latin-hypercube design into cases and stores one row "
@@ -488,7 +497,7 @@ COMMANDS: dict[str, Command] = {
         ("optform sweep examples/sweep_gain.toml",
          "optform sweep examples/sweep_gain.toml --executor processes --workers 2 "
          "--csv gain.csv"),
-        configure_sweep, "optform.sweep._cli:run"),
+        configure_sweep, "optform.cli._sweep:command"),
     "precompile": Command(
         "compile optform's numba code into the cache now (for shared installs)",
         "Compiles, in parallel, everything the other commands compile on first use (the "
@@ -498,7 +507,7 @@ COMMANDS: dict[str, Command] = {
         "the installation's cache, even a read-only one. Prints what was compiled and where "
         "the cache is; exit status 1 when a job failed or no cache folder was writable.",
         ("optform precompile", "optform precompile --workers 4 --json"),
-        configure_precompile, "optform._install:cmd_precompile"),
+        configure_precompile, "optform.cli._precompile:command"),
     "bench": Command(
         "run a benchmark script (needs a source checkout)",
         "Times optform beside its peers. The benchmarks live in the repository's "
@@ -507,7 +516,7 @@ COMMANDS: dict[str, Command] = {
         "as DIR/bench_NAME.txt (.json with --json).",
         ("optform bench margins --quick", "optform bench engine --quick --json",
          "optform bench assignment --sizes 8,32 --out bench-out"),
-        configure_bench, "optform.cli:cmd_bench"),
+        configure_bench, "optform.cli._bench:command"),
 }
 
 
@@ -525,7 +534,7 @@ def checkout_root() -> Path | None:
     A checkout is the folder above the ``optform`` package when it holds the project's
     ``pyproject.toml`` (a plain or editable source tree).
     """
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     pyproject = root / "pyproject.toml"
     try:
         if pyproject.is_file() and 'name = "optform"' in pyproject.read_text():
