@@ -37,6 +37,26 @@ def test_to_json_maps_non_finite_numbers_to_strings():
     assert float(doc["b"][0]) == float("inf")  # the strings read back with float()
 
 
+def test_results_the_cli_and_the_studies_write_json_alike(tmp_path):
+    """One encoder: a study's .json file, a result's to_json() and --json documents
+    carry numpy values and non-finite numbers the same way."""
+    import numpy as np
+
+    from optform.analysis import margins
+    from optform.graphs import ring
+    from studies._common import write_outputs
+
+    numbers = {"nan": np.float64("nan"), "arr": np.arange(3), "inf": [np.inf, -np.inf],
+               7: np.bool_(True), "plain": 0.5}
+    write_outputs("encoded", tmp_path, numbers)
+    text = (tmp_path / "encoded.json").read_text()
+    assert strict(text) == {"nan": "nan", "arr": [0, 1, 2], "inf": ["inf", "-inf"], "7": True,
+                            "plain": 0.5, "files": {"json": str(tmp_path / "encoded.json")}}
+    assert text == to_json(strict(text))  # the same layout as every --json document
+    m = margins(ring(4), gain=0.5)
+    assert m.to_json() == to_json(m.to_dict())
+
+
 def test_split_json_finds_documents_between_text():
     docs, rest = split_json('{"a": NaN}\nprogress 1/2\n[1, 2] {"b": {"c": 3}}\n{broken\n')
     assert docs == [{"a": pytest.approx(float("nan"), nan_ok=True)}, [1, 2], {"b": {"c": 3}}]
